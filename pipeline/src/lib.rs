@@ -1,0 +1,10 @@
+//! The top floor of langshape: the DAG engine, one step adapter per stage, the Parquet writer,
+//! the object catalog, manifests and the commands behind the `langshape` CLI.
+
+pub mod bench;
+pub mod catalog;
+pub mod commands;
+pub mod engine;
+pub mod manifest;
+pub mod steps;
+pub mod writer;

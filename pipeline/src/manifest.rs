@@ -1,0 +1,359 @@
+//! Build manifests (`manifests/*.toml`): parsing, defaults and validation before any work starts.
+//!
+//! Every section rejects unknown keys, so a typo fails with the key's name instead of being
+//! silently ignored; values are checked for ranges and consistency, naming the offending key.
+
+use std::path::{Path, PathBuf};
+
+use langshape_label_transfer::TransferParams;
+use langshape_render::RenderParams;
+use langshape_schema::{CATEGORIES, Category, category_by_name};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ManifestError {
+    #[error("cannot read manifest {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("manifest {path} is not valid: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("manifest {path}: `{key}` {problem}")]
+    Invalid {
+        path: PathBuf,
+        key: String,
+        problem: String,
+    },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    pub build: BuildSection,
+    pub source: SourceSection,
+    #[serde(default)]
+    pub scale: ScaleRanges,
+    #[serde(default)]
+    pub label_transfer: TransferParams,
+    #[serde(default)]
+    pub render: RenderParams,
+    #[serde(default)]
+    pub output: OutputSection,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BuildSection {
+    /// A name for the dataset (`tiny`, `full`).
+    pub name: String,
+    /// The root of every random stream of the build.
+    pub seed: u64,
+    /// Number of shards objects are cut into (contiguous runs of the sorted object ids).
+    pub shards: u32,
+}
+
+/// Where objects come from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum SourceSection {
+    /// The embedded generator, written into `DIR/source/` in the ShapeNet layouts and read
+    /// back through the ShapeNet readers.
+    Procedural {
+        #[serde(default = "one")]
+        per_category: u32,
+        /// Category names (`mug`, ...); all 16 when absent.
+        #[serde(default)]
+        categories: Option<Vec<String>>,
+        /// Seed of the generated shapes; the build seed when absent.
+        #[serde(default)]
+        seed: Option<u64>,
+    },
+    /// ShapeNetCore v2 meshes with ShapeNet-part v0 (or `_normal`) annotations.
+    Shapenet {
+        core_root: PathBuf,
+        part_root: PathBuf,
+        #[serde(default)]
+        variant: PartVariantName,
+        #[serde(default)]
+        categories: Option<Vec<String>>,
+    },
+    /// A folder of OBJ files with part groups and a `parts.toml` side-car.
+    MeshFolder { root: PathBuf },
+}
+
+fn one() -> u32 {
+    1
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PartVariantName {
+    #[default]
+    V0,
+    Normal,
+}
+
+/// Output tuning.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSection {
+    /// Objects per Parquet row group in the `clouds` table (13 rows each).
+    pub cloud_objects_per_row_group: u32,
+}
+
+impl Default for OutputSection {
+    fn default() -> Self {
+        Self {
+            cloud_objects_per_row_group: 4,
+        }
+    }
+}
+
+/// Real tabletop sizes: the range of the longest bounding-box side of each category, metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScaleRanges {
+    pub airplane: [f64; 2],
+    pub bag: [f64; 2],
+    pub cap: [f64; 2],
+    pub car: [f64; 2],
+    pub chair: [f64; 2],
+    pub earphone: [f64; 2],
+    pub guitar: [f64; 2],
+    pub knife: [f64; 2],
+    pub lamp: [f64; 2],
+    pub laptop: [f64; 2],
+    pub motorbike: [f64; 2],
+    pub mug: [f64; 2],
+    pub pistol: [f64; 2],
+    pub rocket: [f64; 2],
+    pub skateboard: [f64; 2],
+    pub table: [f64; 2],
+}
+
+impl Default for ScaleRanges {
+    fn default() -> Self {
+        Self {
+            airplane: [0.20, 0.35],
+            bag: [0.20, 0.35],
+            cap: [0.18, 0.26],
+            car: [0.15, 0.30],
+            chair: [0.15, 0.30],
+            earphone: [0.12, 0.20],
+            guitar: [0.30, 0.45],
+            knife: [0.15, 0.30],
+            lamp: [0.20, 0.40],
+            laptop: [0.25, 0.35],
+            motorbike: [0.20, 0.35],
+            mug: [0.08, 0.14],
+            pistol: [0.15, 0.25],
+            rocket: [0.15, 0.35],
+            skateboard: [0.25, 0.40],
+            table: [0.20, 0.40],
+        }
+    }
+}
+
+impl ScaleRanges {
+    pub fn get(&self, category: &str) -> Option<[f64; 2]> {
+        Some(match category {
+            "airplane" => self.airplane,
+            "bag" => self.bag,
+            "cap" => self.cap,
+            "car" => self.car,
+            "chair" => self.chair,
+            "earphone" => self.earphone,
+            "guitar" => self.guitar,
+            "knife" => self.knife,
+            "lamp" => self.lamp,
+            "laptop" => self.laptop,
+            "motorbike" => self.motorbike,
+            "mug" => self.mug,
+            "pistol" => self.pistol,
+            "rocket" => self.rocket,
+            "skateboard" => self.skateboard,
+            "table" => self.table,
+            _ => return None,
+        })
+    }
+}
+
+impl Manifest {
+    /// Reads, parses and validates a manifest; relative source paths resolve against the
+    /// manifest's own folder, so a manifest works from any working directory.
+    pub fn load(path: &Path) -> Result<Self, ManifestError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ManifestError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut m = Self::parse(path, &text)?;
+        let base = path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
+        let base = std::fs::canonicalize(&base).unwrap_or(base);
+        match &mut m.source {
+            SourceSection::Shapenet {
+                core_root,
+                part_root,
+                ..
+            } => {
+                *core_root = base.join(&*core_root);
+                *part_root = base.join(&*part_root);
+            }
+            SourceSection::MeshFolder { root } => *root = base.join(&*root),
+            SourceSection::Procedural { .. } => {}
+        }
+        Ok(m)
+    }
+
+    /// Parses and validates manifest text (`path` is only used in messages).
+    pub fn parse(path: &Path, text: &str) -> Result<Self, ManifestError> {
+        let m: Manifest = toml::from_str(text).map_err(|e| ManifestError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        m.validate(path)?;
+        Ok(m)
+    }
+
+    fn validate(&self, path: &Path) -> Result<(), ManifestError> {
+        let bad = |key: &str, problem: String| ManifestError::Invalid {
+            path: path.to_path_buf(),
+            key: key.to_string(),
+            problem,
+        };
+        if self.build.name.trim().is_empty() {
+            return Err(bad("build.name", "must not be empty".into()));
+        }
+        if self.build.shards == 0 || self.build.shards > 99_999 {
+            return Err(bad(
+                "build.shards",
+                format!("must be between 1 and 99999, got {}", self.build.shards),
+            ));
+        }
+        let cats = match &self.source {
+            SourceSection::Procedural {
+                per_category,
+                categories,
+                ..
+            } => {
+                if *per_category == 0 || *per_category > 100_000 {
+                    return Err(bad(
+                        "source.per_category",
+                        format!("must be between 1 and 100000, got {per_category}"),
+                    ));
+                }
+                categories.as_ref()
+            }
+            SourceSection::Shapenet { categories, .. } => categories.as_ref(),
+            SourceSection::MeshFolder { .. } => None,
+        };
+        if let Some(cats) = cats {
+            if cats.is_empty() {
+                return Err(bad(
+                    "source.categories",
+                    "is empty; leave it out to use all 16".into(),
+                ));
+            }
+            for c in cats {
+                if category_by_name(c).is_none() {
+                    let names: Vec<&str> = CATEGORIES.iter().map(|c| c.name).collect();
+                    return Err(bad(
+                        "source.categories",
+                        format!("names unknown category `{c}`; known: {}", names.join(", ")),
+                    ));
+                }
+            }
+        }
+        for c in &CATEGORIES {
+            if let Some([lo, hi]) = self.scale.get(c.name)
+                && !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi && hi <= 10.0)
+            {
+                return Err(bad(
+                    &format!("scale.{}", c.name),
+                    format!("must be [min, max] metres with 0 < min <= max <= 10, got [{lo}, {hi}]"),
+                ));
+            }
+        }
+        if self.output.cloud_objects_per_row_group == 0 {
+            return Err(bad(
+                "output.cloud_objects_per_row_group",
+                "must be at least 1".into(),
+            ));
+        }
+        self.render
+            .validate()
+            .map_err(|e| bad("render", e.to_string()))?;
+        self.label_transfer
+            .validate()
+            .map_err(|e| bad("label_transfer", e.to_string()))?;
+        Ok(())
+    }
+
+    /// The categories the source is restricted to.
+    pub fn categories(&self) -> Vec<&'static Category> {
+        let names = match &self.source {
+            SourceSection::Procedural { categories, .. }
+            | SourceSection::Shapenet { categories, .. } => categories.clone(),
+            SourceSection::MeshFolder { .. } => None,
+        };
+        match names {
+            None => CATEGORIES.iter().collect(),
+            Some(n) => CATEGORIES
+                .iter()
+                .filter(|c| n.iter().any(|x| category_by_name(x) == Some(*c)))
+                .collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OK: &str = r#"
+[build]
+name = "t"
+seed = 1
+shards = 2
+[source]
+kind = "procedural"
+per_category = 1
+categories = ["mug", "knife"]
+"#;
+
+    #[test]
+    fn parses_with_defaults() {
+        let m = Manifest::parse(Path::new("t.toml"), OK).unwrap();
+        assert_eq!(m.categories().len(), 2);
+        assert_eq!(m.render, RenderParams::default());
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let text = OK.replace("shards = 2", "shards = 2\nshard_count = 3");
+        let e = Manifest::parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+        assert!(e.contains("shard_count"), "{e}");
+        let text = format!("{OK}\n[render]\npoints_per_veiw = 3\n");
+        let e = Manifest::parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+        assert!(e.contains("points_per_veiw"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_and_impossible_values_are_named() {
+        let text = OK.replace("seed = 1", "seed = \"one\"");
+        let e = Manifest::parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+        assert!(e.contains("seed"), "{e}");
+        let text = OK.replace("shards = 2", "shards = 0");
+        let e = Manifest::parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+        assert!(e.contains("build.shards"), "{e}");
+        let text = OK.replace("\"knife\"", "\"knive\"");
+        let e = Manifest::parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+        assert!(e.contains("knive"), "{e}");
+        let text = format!("{OK}\n[scale]\nmug = [0.2, 0.1]\n");
+        let e = Manifest::parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+        assert!(e.contains("scale.mug"), "{e}");
+    }
+}

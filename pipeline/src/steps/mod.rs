@@ -1,0 +1,88 @@
+//! Step adapters: one per stage, saying what it reads, writes and fingerprints, and calling the
+//! stage library's pure functions on each object of a shard (in parallel, results in id order).
+
+pub mod ingest;
+pub mod label_transfer;
+pub mod render;
+
+use rayon::prelude::*;
+
+use crate::engine::{EngineError, Quarantine, Step, StepInput};
+use crate::writer::read_parquet;
+
+/// The DAG, in dependency order.
+pub fn all() -> Vec<&'static dyn Step> {
+    vec![&ingest::Ingest, &label_transfer::LabelTransfer, &render::Render]
+}
+
+/// Runs `f` on every item in parallel and returns successes and quarantines in input order,
+/// so outputs never depend on thread scheduling.
+pub(crate) fn map_objects<T, R, F>(
+    input: &StepInput<'_>,
+    items: &[T],
+    f: F,
+) -> (Vec<R>, Vec<Quarantine>)
+where
+    T: Sync,
+    R: Send,
+    F: Fn(&T) -> Result<R, Quarantine> + Sync,
+{
+    let results: Vec<Result<R, Quarantine>> = items
+        .par_iter()
+        .map(|it| {
+            let r = f(it);
+            input.progress.inc(1);
+            r
+        })
+        .collect();
+    let mut ok = Vec::with_capacity(results.len());
+    let mut bad = Vec::new();
+    for r in results {
+        match r {
+            Ok(v) => ok.push(v),
+            Err(q) => bad.push(q),
+        }
+    }
+    (ok, bad)
+}
+
+/// Reads one upstream table shard.
+pub(crate) fn read_upstream(
+    input: &StepInput<'_>,
+    table: &str,
+    public: bool,
+) -> Result<arrow::array::RecordBatch, EngineError> {
+    let path = input
+        .dir
+        .table(table, public, input.shard.index, input.shard.count);
+    Ok(read_parquet(&path)?)
+}
+
+pub(crate) fn table_err(
+    path: std::path::PathBuf,
+) -> impl FnOnce(langshape_schema::tables::TableError) -> EngineError {
+    move |source| EngineError::Table { path, source }
+}
+
+/// Finds an object's index in the catalog (ids are sorted).
+pub(crate) fn catalog_index(input: &StepInput<'_>, object_id: &str) -> Option<usize> {
+    input
+        .catalog
+        .objects
+        .binary_search_by(|o| o.object_id.as_str().cmp(object_id))
+        .ok()
+}
+
+pub(crate) fn quarantine(
+    stage: &str,
+    object_id: &str,
+    path: impl std::fmt::Display,
+    reason: impl std::fmt::Display,
+) -> Quarantine {
+    Quarantine {
+        stage: stage.to_string(),
+        object_id: object_id.to_string(),
+        path: path.to_string(),
+        reason: reason.to_string(),
+    }
+}

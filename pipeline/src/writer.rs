@@ -1,0 +1,220 @@
+//! The Parquet writer and reader of shard files: zstd, explicit row groups, key-value metadata
+//! carrying the schema version and fingerprint, atomic commit (temp file, fsync, rename).
+
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use arrow::array::RecordBatch;
+use arrow::compute::concat_batches;
+use parquet::arrow::ArrowWriter;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+use sha2::{Digest, Sha256};
+
+/// Failure to write or read a shard file; always names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum WriterError {
+    #[error("cannot write {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot encode Parquet for {path}: {source}")]
+    Parquet {
+        path: PathBuf,
+        source: parquet::errors::ParquetError,
+    },
+    #[error("cannot read Parquet file {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: parquet::errors::ParquetError,
+    },
+    #[error("cannot decode Arrow data of {path}: {source}")]
+    Arrow {
+        path: PathBuf,
+        source: arrow::error::ArrowError,
+    },
+}
+
+/// What was committed.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct WrittenFile {
+    pub rows: u64,
+    pub bytes: u64,
+    pub sha256: String,
+}
+
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    let d = Sha256::digest(bytes);
+    d.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Encodes `batch` as Parquet in memory. Deterministic: same batch and metadata, same bytes.
+pub fn encode_parquet(
+    path_for_errors: &Path,
+    batch: &RecordBatch,
+    row_group_rows: usize,
+    metadata: &[(String, String)],
+) -> Result<Vec<u8>, WriterError> {
+    let props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).map_err(|source| {
+            WriterError::Parquet {
+                path: path_for_errors.to_path_buf(),
+                source,
+            }
+        })?))
+        .set_max_row_group_row_count(Some(row_group_rows.max(1)))
+        .set_key_value_metadata(Some(
+            metadata
+                .iter()
+                .map(|(k, v)| KeyValue::new(k.clone(), v.clone()))
+                .collect(),
+        ))
+        .build();
+    let mut buf = Vec::new();
+    let perr = |source| WriterError::Parquet {
+        path: path_for_errors.to_path_buf(),
+        source,
+    };
+    let mut w = ArrowWriter::try_new(&mut buf, batch.schema(), Some(props)).map_err(perr)?;
+    w.write(batch).map_err(perr)?;
+    w.close().map_err(perr)?;
+    Ok(buf)
+}
+
+/// Writes `bytes` to `path` atomically: a temp file beside it, fsync, rename, fsync the folder.
+/// A reader never sees a partial file under the final name.
+pub fn commit_bytes(path: &Path, bytes: &[u8]) -> Result<(), WriterError> {
+    let io = |source| WriterError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io)?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut f = File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, path)?;
+        if let Ok(d) = File::open(dir) {
+            // Persist the rename itself; failure here only weakens durability, not atomicity.
+            let _ = d.sync_all();
+        }
+        Ok(())
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}
+
+/// Encodes and commits one shard file.
+pub fn write_parquet(
+    path: &Path,
+    batch: &RecordBatch,
+    row_group_rows: usize,
+    metadata: &[(String, String)],
+) -> Result<WrittenFile, WriterError> {
+    let bytes = encode_parquet(path, batch, row_group_rows, metadata)?;
+    commit_bytes(path, &bytes)?;
+    Ok(WrittenFile {
+        rows: batch.num_rows() as u64,
+        bytes: bytes.len() as u64,
+        sha256: sha256_hex(&bytes),
+    })
+}
+
+/// Reads a whole Parquet file into one batch.
+pub fn read_parquet(path: &Path) -> Result<RecordBatch, WriterError> {
+    let file = File::open(path).map_err(|source| WriterError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let rerr = |source| WriterError::Read {
+        path: path.to_path_buf(),
+        source,
+    };
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(rerr)?;
+    let schema = builder.schema().clone();
+    let reader = builder.with_batch_size(8192).build().map_err(rerr)?;
+    let mut batches = Vec::new();
+    for b in reader {
+        batches.push(b.map_err(|source| WriterError::Arrow {
+            path: path.to_path_buf(),
+            source,
+        })?);
+    }
+    concat_batches(&schema, &batches).map_err(|source| WriterError::Arrow {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// The key-value metadata of a Parquet file.
+pub fn read_parquet_metadata(path: &Path) -> Result<Vec<(String, String)>, WriterError> {
+    let file = File::open(path).map_err(|source| WriterError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|source| {
+        WriterError::Read {
+            path: path.to_path_buf(),
+            source,
+        }
+    })?;
+    Ok(builder
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .map(|kv| {
+            kv.iter()
+                .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
+                .collect()
+        })
+        .unwrap_or_default())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use langshape_schema::tables::{mesh_labels_from_batch, mesh_labels_to_batch};
+    use langshape_schema::MeshLabelsRecord;
+
+    #[test]
+    fn parquet_round_trip_is_deterministic_and_atomic() {
+        let dir = tempfile::tempdir().unwrap();
+        let rows: Vec<MeshLabelsRecord> = (0..50)
+            .map(|i| MeshLabelsRecord {
+                object_id: format!("x/{i:03}"),
+                face_labels: vec![i as u8; i],
+            })
+            .collect();
+        let batch = mesh_labels_to_batch(&rows).unwrap();
+        let meta = vec![("langshape.fingerprint".to_string(), "abc".to_string())];
+        let p = dir.path().join("t/shard-00000-of-00001.parquet");
+        let w1 = write_parquet(&p, &batch, 16, &meta).unwrap();
+        let b1 = std::fs::read(&p).unwrap();
+        let w2 = write_parquet(&p, &batch, 16, &meta).unwrap();
+        assert_eq!(w1, w2);
+        assert_eq!(b1, std::fs::read(&p).unwrap());
+        assert_eq!(w1.sha256, sha256_hex(&b1));
+        let back = mesh_labels_from_batch(&read_parquet(&p).unwrap()).unwrap();
+        assert_eq!(back, rows);
+        assert!(read_parquet_metadata(&p).unwrap().contains(&meta[0]));
+        // No temp file is left beside the committed one.
+        let names: Vec<_> = std::fs::read_dir(p.parent().unwrap())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 1);
+    }
+}

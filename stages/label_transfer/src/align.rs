@@ -1,0 +1,570 @@
+//! Alignment of ShapeNet-part annotation points to the mesh: 24 axis-permutation candidates
+//! initialised from bounding boxes, a short coarse ICP for each (successive halving), a
+//! refining ICP on a subsample for the best few distinct hypotheses, ranking on all points, and
+//! a final polish of the winner on all points.
+//!
+//! The ICP is trimmed similarity ICP (Umeyama). Annotation points are matched to the closest
+//! point on the mesh (the face of the nearest of `mesh_samples` surface samples, then the exact
+//! closest point on that face, which removes the sampling grain). While searching (coarse,
+//! refine) it is also symmetric: mesh samples are matched back to their nearest annotation
+//! point, because with a free scale one-way ICP from a poor start can lower its error by
+//! shrinking the points onto a part of the mesh, which a symmetric error does not reward. The
+//! ranking score is symmetric for the same reason; the polish is one-way (see there). Both k-d
+//! trees are built once per object (mesh samples in the object frame, annotation points in
+//! their own frame) and queried through the current transform.
+
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use langshape_geometry::{Aabb3, Mesh, SeedKey, Similarity, SurfaceSampler};
+use nalgebra::{Matrix3, Vector3};
+
+use crate::error::TransferError;
+use crate::geom::{
+    Covariance, PairSums, Sim, axis_rotations, check_extent, closest_point_on_triangle,
+    points_bbox, referenced_bbox, umeyama, vertex,
+};
+use crate::params::TransferParams;
+
+/// Stage name of every random stream of this crate.
+pub const STAGE: &str = "label_transfer";
+/// `SeedKey::index` of the mesh-surface samples used as the ICP target.
+const STREAM_MESH_SAMPLES: u64 = 0;
+/// `SeedKey::index` of the annotation subsample used by the coarse ICP.
+const STREAM_COARSE_SUBSAMPLE: u64 = 1;
+/// Robust scores truncate squared distances at this many inlier distances, so a few far points
+/// (or a mesh interior that the annotation never covered) cannot decide between candidates.
+const SCORE_CAP_INLIERS: f64 = 5.0;
+/// Two hypotheses whose annotation bounding-box corners lie within this fraction of the mesh
+/// diagonal of each other are the same pose (for de-duplication and the runner-up).
+const SAME_POSE_RATIO: f64 = 0.1;
+/// Refined hypotheses whose scores are within this relative band are tied; fitness, then the
+/// candidate index, decides. Near-symmetric objects land here.
+const SCORE_TIE_RATIO: f64 = 0.01;
+/// Coarse candidates scoring worse than this multiple of the best are not refined.
+const COARSE_KEEP_RATIO: f64 = 3.0;
+/// Coarse iterations every candidate gets before the worst are dropped.
+const COARSE_PRUNE_AFTER: usize = 2;
+/// Candidates that get the remaining coarse iterations.
+const COARSE_SURVIVORS: usize = 8;
+
+/// The result of [`align`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Alignment {
+    /// Maps annotation points into the mesh's object frame (metres).
+    pub object_from_annotation: Similarity,
+    /// RMSE of all annotation points to the mesh surface after alignment, metres.
+    pub rmse_m: f64,
+    /// Fraction of annotation points within the inlier distance of the surface.
+    pub fitness: f64,
+    /// Index (0..24) of the axis-permutation candidate that won.
+    pub candidate: usize,
+    /// Iterations of the winner's refinement plus its polish (coarse iterations not counted).
+    pub iterations: usize,
+    /// The symmetric, truncated RMSE that ranked the hypotheses, metres.
+    pub score_rmse_m: f64,
+    /// Score (before the polish) of the best refined hypothesis that is a different pose from
+    /// the winner; close to
+    /// `score_rmse_m` means a near-symmetric, ambiguous object. `None` when all agreed.
+    pub runner_up_score_rmse_m: Option<f64>,
+}
+
+impl Alignment {
+    /// Quality gate: fails with [`TransferError::PoorAlignment`] when RMSE / `bbox_diagonal_m`
+    /// exceeds `max_rmse_ratio` or fitness is below `min_fitness`, so the caller can quarantine.
+    pub fn check(&self, params: &TransferParams, bbox_diagonal_m: f64) -> Result<(), TransferError> {
+        let max_rmse_m = params.max_rmse_ratio * bbox_diagonal_m;
+        let ok = self.rmse_m.is_finite()
+            && self.rmse_m <= max_rmse_m
+            && self.fitness >= params.min_fitness;
+        if ok {
+            Ok(())
+        } else {
+            Err(TransferError::PoorAlignment {
+                rmse_m: self.rmse_m,
+                fitness: self.fitness,
+                max_rmse_m,
+                min_fitness: params.min_fitness,
+            })
+        }
+    }
+
+    /// Applies `object_from_annotation` to annotation points.
+    pub fn transform_points(&self, points_in_annotation: &[[f64; 3]]) -> Vec<[f64; 3]> {
+        points_in_annotation
+            .iter()
+            .map(|p| {
+                let q = self
+                    .object_from_annotation
+                    .transform_point(&nalgebra::Point3::new(p[0], p[1], p[2]));
+                [q.x, q.y, q.z]
+            })
+            .collect()
+    }
+}
+
+type Tree = ImmutableKdTree<f32, 3>;
+
+fn build_tree(what: &'static str, points: &[[f32; 3]]) -> Result<Tree, TransferError> {
+    Tree::new_from_slice(points).map_err(|e| TransferError::KdTree {
+        what,
+        reason: e.to_string(),
+    })
+}
+
+#[inline]
+fn to_f32(p: &Vector3<f64>) -> [f32; 3] {
+    [p.x as f32, p.y as f32, p.z as f32]
+}
+
+/// Reusable per-direction pair buffers; cleared, never shrunk, between iterations.
+#[derive(Default)]
+struct Pairs {
+    src: Vec<Vector3<f64>>,
+    dst: Vec<Vector3<f64>>,
+    d2: Vec<f64>,
+}
+
+impl Pairs {
+    fn clear(&mut self) {
+        self.src.clear();
+        self.dst.clear();
+        self.d2.clear();
+    }
+
+    fn push(&mut self, src: Vector3<f64>, dst: Vector3<f64>, d2: f64) {
+        self.src.push(src);
+        self.dst.push(dst);
+        self.d2.push(d2);
+    }
+
+    /// Mean of the squared distances truncated at `cap2`; 0 for no pairs.
+    fn truncated_mse(&self, cap2: f64) -> f64 {
+        if self.d2.is_empty() {
+            return 0.0;
+        }
+        self.d2.iter().map(|&d| d.min(cap2)).sum::<f64>() / self.d2.len() as f64
+    }
+}
+
+/// Everything fixed for one object during the ICP.
+struct Problem<'a> {
+    mesh: &'a Mesh,
+    mesh_tree: Tree,
+    mesh_samples: Vec<Vector3<f64>>,
+    mesh_sample_faces: Vec<u32>,
+    points: Vec<Vector3<f64>>,
+    points_tree: Tree,
+    points_bbox: Aabb3,
+    inlier_m: f64,
+    cap2: f64,
+    outlier_factor: f64,
+    refine_scale: bool,
+    /// Convergence: largest bounding-box corner step, metres.
+    tol_m: f64,
+}
+
+/// Which pairs an ICP stage uses and how long it runs.
+struct Schedule<'s> {
+    /// Annotation point indices matched to the mesh.
+    fwd: &'s [u32],
+    /// Leading mesh samples matched back to the annotation points.
+    rev: usize,
+    iterations: usize,
+    /// Descent-only (approximate) nearest neighbours: the coarse stage only ranks candidates,
+    /// most of whose points are far from the surface, where exact queries backtrack the most.
+    approx: bool,
+}
+
+/// The two pair buffers, allocated once per object and reused by every iteration.
+#[derive(Default)]
+struct Buffers {
+    f: Pairs,
+    r: Pairs,
+}
+
+/// What one ICP run ended with.
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    sim: Sim,
+    iterations: usize,
+    /// Score of the last correspondence step (of the pose before the last update).
+    score_m: f64,
+}
+
+impl Problem<'_> {
+    /// Closest point on the mesh surface near `p` (object frame), and its squared distance.
+    #[inline]
+    fn closest_on_mesh(&self, p: &Vector3<f64>, approx: bool) -> (Vector3<f64>, f64) {
+        let q = to_f32(p);
+        let query = self.mesh_tree.query(&q);
+        let k = if approx {
+            query
+                .nearest_one::<SquaredEuclidean<f32>>()
+                .approx()
+                .execute()
+                .item
+        } else {
+            query.nearest_one::<SquaredEuclidean<f32>>().execute().item
+        } as usize;
+        let sample = self.mesh_samples[k];
+        let tri = self.mesh.triangles[self.mesh_sample_faces[k] as usize];
+        let q = closest_point_on_triangle(
+            p,
+            &vertex(self.mesh, tri[0]),
+            &vertex(self.mesh, tri[1]),
+            &vertex(self.mesh, tri[2]),
+        )
+        .unwrap_or(sample);
+        // The exact closest point on the sample's face is never farther than the sample itself.
+        (q, (q - p).norm_squared())
+    }
+
+    /// Fills both pair buffers for pose `sim`: forward pairs for the annotation indices
+    /// `sched.fwd`, reverse pairs for the first `sched.rev` mesh samples.
+    fn correspond(&self, sim: &Sim, sched: &Schedule, b: &mut Buffers) {
+        let (f, r) = (&mut b.f, &mut b.r);
+        f.clear();
+        r.clear();
+        for &i in sched.fwd {
+            let a = self.points[i as usize];
+            let p = sim.apply(&a);
+            let (q, d2) = self.closest_on_mesh(&p, sched.approx);
+            f.push(a, q, d2);
+        }
+        for m in &self.mesh_samples[..sched.rev.min(self.mesh_samples.len())] {
+            let pa = to_f32(&sim.apply_inverse(m));
+            let query = self.points_tree.query(&pa);
+            let k = if sched.approx {
+                query
+                    .nearest_one::<SquaredEuclidean<f32>>()
+                    .approx()
+                    .execute()
+                    .item
+            } else {
+                query.nearest_one::<SquaredEuclidean<f32>>().execute().item
+            };
+            let a = self.points[k as usize];
+            let d2 = (sim.apply(&a) - m).norm_squared();
+            r.push(a, *m, d2);
+        }
+    }
+
+    /// Symmetric truncated RMSE of the current pairs (directions weighted equally).
+    fn score(&self, f: &Pairs, r: &Pairs) -> f64 {
+        let mf = f.truncated_mse(self.cap2);
+        if r.d2.is_empty() {
+            mf.sqrt()
+        } else {
+            (0.5 * (mf + r.truncated_mse(self.cap2))).sqrt()
+        }
+    }
+
+    /// One Umeyama update from the current pairs, trimming each direction at
+    /// `max(outlier_factor * its RMSE, inlier distance)`.
+    fn update(&self, sim: &Sim, f: &Pairs, r: &Pairs) -> Option<Sim> {
+        let thr2 = |p: &Pairs| {
+            let rmse = p.truncated_mse(self.cap2).sqrt();
+            (self.outlier_factor * rmse).max(self.inlier_m).powi(2)
+        };
+        let (tf, tr) = (thr2(f), thr2(r));
+        let mut sums = PairSums::new();
+        for (p, t) in [(f, tf), (r, tr)] {
+            for ((s, d), &d2) in p.src.iter().zip(&p.dst).zip(&p.d2) {
+                if d2 <= t {
+                    sums.add(s, d);
+                }
+            }
+        }
+        if sums.count() < 3.0 {
+            return None;
+        }
+        let (ms, md) = sums.means();
+        let mut cov = Covariance::new();
+        for (p, t) in [(f, tf), (r, tr)] {
+            for ((s, d), &d2) in p.src.iter().zip(&p.dst).zip(&p.d2) {
+                if d2 <= t {
+                    cov.add(&(s - ms), &(d - md));
+                }
+            }
+        }
+        umeyama(&ms, &md, &cov, (!self.refine_scale).then_some(sim.s))
+    }
+
+    /// Up to `sched.iterations` ICP steps from `sim`; stops early when the pose moves less
+    /// than the tolerance or the fit becomes degenerate.
+    fn icp(&self, mut sim: Sim, sched: &Schedule, b: &mut Buffers) -> Run {
+        let mut score_m = f64::INFINITY;
+        let mut done = 0;
+        for _ in 0..sched.iterations {
+            self.correspond(&sim, sched, b);
+            score_m = self.score(&b.f, &b.r);
+            done += 1;
+            let Some(next) = self.update(&sim, &b.f, &b.r) else {
+                break;
+            };
+            let shift = next.max_corner_shift(&sim, &self.points_bbox);
+            sim = next;
+            if shift < self.tol_m {
+                break;
+            }
+        }
+        Run {
+            sim,
+            iterations: done,
+            score_m,
+        }
+    }
+
+    /// Quality of `sim` on all points: (RMSE of all annotation points to the surface, fitness,
+    /// symmetric score).
+    fn evaluate(&self, sim: &Sim, sched: &Schedule, b: &mut Buffers) -> (f64, f64, f64) {
+        self.correspond(sim, sched, b);
+        let (f, r) = (&b.f, &b.r);
+        let n = f.d2.len().max(1) as f64;
+        let rmse = (f.d2.iter().sum::<f64>() / n).sqrt();
+        let inl2 = self.inlier_m * self.inlier_m;
+        let fitness = f.d2.iter().filter(|&&d| d <= inl2).count() as f64 / n;
+        (rmse, fitness, self.score(f, r))
+    }
+}
+
+/// Aligns annotation points to the mesh; see the module documentation for the method.
+///
+/// Randomness (mesh samples, coarse subsample) comes from `SeedKey { build_seed, stage:
+/// "label_transfer", object_id, part: -1, index }` streams, so the result is a pure function of
+/// the inputs. A returned alignment has not been quality-checked: call [`Alignment::check`].
+pub fn align(
+    mesh_in_object: &Mesh,
+    points_in_annotation: &[[f64; 3]],
+    params: &TransferParams,
+    build_seed: u64,
+    object_id: &str,
+) -> Result<Alignment, TransferError> {
+    params.validate()?;
+    mesh_in_object.validate()?;
+    let mesh = mesh_in_object;
+    let mesh_bbox = referenced_bbox(mesh);
+    check_extent("mesh", &mesh_bbox)?;
+    let points_bbox = points_bbox("annotation points", points_in_annotation)?;
+    check_extent("annotation points", &points_bbox)?;
+    if points_in_annotation.len() > u32::MAX as usize {
+        return Err(TransferError::InvalidParams {
+            field: "points_in_annotation",
+            reason: "more than u32::MAX points".into(),
+        });
+    }
+    let diag_m = mesh_bbox.diagonal();
+    let key = |index| SeedKey {
+        build_seed,
+        stage: STAGE,
+        object_id,
+        part: -1,
+        index,
+    };
+
+    // ICP target: area-weighted surface samples with their faces.
+let __t0=std::time::Instant::now();
+    let sampler = SurfaceSampler::new(mesh);
+    if sampler.is_empty() {
+        return Err(TransferError::Degenerate {
+            what: "mesh surface (zero area)",
+            extents: mesh_bbox.extents(),
+        });
+    }
+    let mut rng = key(STREAM_MESH_SAMPLES).rng();
+    let mut samples = Vec::new();
+    sampler.sample_into(&mut rng, params.mesh_samples, &mut samples);
+    let mesh_samples: Vec<Vector3<f64>> = samples.iter().map(|s| s.point.coords).collect();
+    let mesh_sample_faces: Vec<u32> = samples.iter().map(|s| s.face).collect();
+    let mesh_f32: Vec<[f32; 3]> = mesh_samples.iter().map(to_f32).collect();
+    let points: Vec<Vector3<f64>> = points_in_annotation
+        .iter()
+        .map(|p| Vector3::new(p[0], p[1], p[2]))
+        .collect();
+    let points_f32: Vec<[f32; 3]> = points.iter().map(to_f32).collect();
+    let inlier_m = params.inlier_distance_ratio * diag_m;
+    let problem = Problem {
+        mesh,
+        mesh_tree: build_tree("mesh samples", &mesh_f32)?,
+        mesh_samples,
+        mesh_sample_faces,
+        points,
+        points_tree: build_tree("annotation points", &points_f32)?,
+        points_bbox,
+        inlier_m,
+        cap2: (SCORE_CAP_INLIERS * inlier_m).powi(2),
+        outlier_factor: params.outlier_factor,
+        refine_scale: params.refine_scale,
+    };
+
+let __t1=std::time::Instant::now();
+    let n = problem.points.len();
+    let all: Vec<u32> = (0..n as u32).collect();
+    // One seeded shuffle; the coarse and refine subsets are its prefixes (uniform subsets).
+    let mut shuffled = all.clone();
+    key(STREAM_COARSE_SUBSAMPLE).rng().shuffle(&mut shuffled);
+    let coarse_idx = &shuffled[..params.coarse_points.min(n)];
+    let refine_idx = &shuffled[..params.refine_points.min(n)];
+
+    let mut f = Pairs::default();
+    let mut r = Pairs::default();
+    let tol_m = params.convergence_tolerance * diag_m;
+
+    // Coarse: every candidate, initial scale from the diagonals (rotation-invariant), centres
+    // matched.
+    let s0 = diag_m / points_bbox.diagonal();
+    let c_mesh = Vector3::from(mesh_bbox.center());
+    let c_pts = Vector3::from(points_bbox.center());
+    let mut coarse: Vec<(usize, Run)> = axis_rotations()
+        .iter()
+        .enumerate()
+        .map(|(ci, rot)| {
+            let init = Sim {
+                s: s0,
+                r: *rot,
+                t: c_mesh - rot * c_pts * s0,
+            };
+            let run = problem.icp(
+                init,
+                coarse_idx,
+                coarse_idx.len(),
+                params.coarse_iterations.min(COARSE_PRUNE_AFTER),
+                tol_m,
+                &mut f,
+                &mut r,
+            );
+            (ci, run)
+        })
+        .collect();
+    // Successive halving: after a couple of iterations the hopeless candidates are obvious;
+    // only the best few get the rest of the coarse iterations.
+    coarse.sort_by(|a, b| a.1.score_m.total_cmp(&b.1.score_m).then(a.0.cmp(&b.0)));
+    coarse.truncate(COARSE_SURVIVORS.max(params.refine_candidates));
+    let rest = params.coarse_iterations.saturating_sub(COARSE_PRUNE_AFTER);
+    if rest > 0 {
+        for (_, run) in &mut coarse {
+            let more = problem.icp(run.sim, coarse_idx, coarse_idx.len(), rest, tol_m, &mut f, &mut r);
+            *run = Run {
+                iterations: run.iterations + more.iterations,
+                ..more
+            };
+        }
+    }
+    coarse.sort_by(|a, b| a.1.score_m.total_cmp(&b.1.score_m).then(a.0.cmp(&b.0)));
+
+    // Keep the best few *distinct* poses: on near-symmetric objects several candidates fall
+    // into the same basin, and refining duplicates would crowd out the real alternatives.
+    // Candidates far behind the best are not worth a refinement.
+    let same_m = SAME_POSE_RATIO * diag_m;
+    let keep_below = coarse.first().map_or(f64::INFINITY, |c| c.1.score_m) * COARSE_KEEP_RATIO;
+    let mut picked: Vec<(usize, Run)> = Vec::with_capacity(params.refine_candidates);
+    for (ci, run) in coarse {
+        if picked.len() == params.refine_candidates || run.score_m > keep_below {
+            break;
+        }
+        if picked
+            .iter()
+            .all(|(_, p)| p.sim.max_corner_shift(&run.sim, &points_bbox) >= same_m)
+        {
+            picked.push((ci, run));
+        }
+    }
+
+let __t2=std::time::Instant::now();
+    // Refine each on a subsample, rank them on all points.
+    struct Refined {
+        candidate: usize,
+        sim: Sim,
+        iterations: usize,
+        fitness: f64,
+        score_m: f64,
+    }
+    let mut refined: Vec<Refined> = Vec::with_capacity(picked.len());
+    for (candidate, run) in picked {
+        let fine = problem.icp(
+            run.sim,
+            refine_idx,
+            refine_idx.len(),
+            params.max_iterations,
+            tol_m,
+            &mut f,
+            &mut r,
+        );
+        let (_, fitness, score_m) =
+            problem.evaluate(&fine.sim, &all, params.reverse_samples, &mut f, &mut r);
+        if !score_m.is_finite() {
+            return Err(TransferError::Diverged { candidate });
+        }
+        refined.push(Refined {
+            candidate,
+            sim: fine.sim,
+            iterations: fine.iterations,
+            fitness,
+            score_m,
+        });
+    }
+
+    let best_score = refined
+        .iter()
+        .map(|x| x.score_m)
+        .fold(f64::INFINITY, f64::min);
+    let band = best_score * (1.0 + SCORE_TIE_RATIO);
+    let winner = refined
+        .iter()
+        .filter(|x| x.score_m <= band)
+        .min_by(|a, b| {
+            b.fitness
+                .total_cmp(&a.fitness)
+                .then(a.score_m.total_cmp(&b.score_m))
+                .then(a.candidate.cmp(&b.candidate))
+        })
+        .ok_or(TransferError::Diverged { candidate: 0 })?;
+    let runner_up = refined
+        .iter()
+        .filter(|x| x.sim.max_corner_shift(&winner.sim, &points_bbox) >= same_m)
+        .map(|x| x.score_m)
+        .min_by(f64::total_cmp);
+
+    if std::env::var_os("LT_DEBUG").is_some() {
+        eprintln!("DEBUG refined {} iters {:?} coarse_best {}", refined.len(), refined.iter().map(|x| (x.candidate, x.iterations, x.score_m)).collect::<Vec<_>>(), keep_below / COARSE_KEEP_RATIO);
+    }
+let __t3=std::time::Instant::now();
+    // Polish the winner on all points, one-way. The reverse pairs (mesh sample to the nearest
+    // of the discrete, noisy annotation points) held the free scale while far from the
+    // optimum, but near it they bias the pose: measured 0.2-0.4 mm on the test objects against
+    // below 0.12 mm one-way, whose closest-point-on-face targets are unbiased.
+    let polished = problem.icp(
+        winner.sim,
+        &all,
+        0,
+        params.max_iterations,
+        tol_m,
+        &mut f,
+        &mut r,
+    );
+    let (rmse_m, fitness, score_m) =
+        problem.evaluate(&polished.sim, &all, params.reverse_samples, &mut f, &mut r);
+    if !(rmse_m.is_finite() && score_m.is_finite()) {
+        return Err(TransferError::Diverged {
+            candidate: winner.candidate,
+        });
+    }
+
+    if std::env::var_os("LT_DEBUG").is_some() {
+        eprintln!("DEBUG polish iters {}", polished.iterations);
+    }
+if std::env::var_os("LT_DEBUG").is_some() { let __t4=std::time::Instant::now(); eprintln!("PHASES setup {:?} coarse {:?} refine {:?} polish {:?}", __t1-__t0, __t2-__t1, __t3-__t2, __t4-__t3); }
+    Ok(Alignment {
+        object_from_annotation: polished.sim.to_similarity(),
+        rmse_m,
+        fitness,
+        candidate: winner.candidate,
+        iterations: winner.iterations + polished.iterations,
+        score_rmse_m: score_m,
+        runner_up_score_rmse_m: runner_up,
+    })
+}
+
+/// The 24 candidate rotations `object_from_annotation` tries, in candidate-index order.
+pub fn candidate_rotations() -> Vec<Matrix3<f64>> {
+    axis_rotations()
+}

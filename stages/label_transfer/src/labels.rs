@@ -1,0 +1,310 @@
+//! Face labels from aligned annotation points: each triangle votes with its centroid and a few
+//! random points on it (label of the nearest annotation point), then an optional
+//! connected-component cleanup.
+//!
+//! Why the cleanup: ShapeNet parts (and our procedural ones) are separate components that touch.
+//! Where a leg meets a seat, the leg's hidden end cap and the strip of leg next to the seat lie
+//! nearer to seat points than to leg points, so nearest-neighbour voting mislabels them. A
+//! component that is almost entirely one label (>= `component_majority` of its area, 0.9 by
+//! default) is therefore given that label throughout. The threshold keeps it safe on real
+//! meshes: when two parts happen to be one component (shared edges), neither usually reaches
+//! the threshold and nothing changes; only a part smaller than a tenth of a component it is
+//! seamlessly joined to could be absorbed, which the parameter controls.
+//!
+//! Components are connected across manifold edges (shared by exactly two faces) after welding
+//! vertices by exact position: welding because OBJ loaders split vertices at UV and normal
+//! seams, which would otherwise cut every part into fragments; manifold edges only because two
+//! closed parts that share an edge line (coincident corners) put four faces on that edge, and
+//! must stay two components.
+
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use langshape_geometry::{Mesh, SeedKey};
+
+use crate::align::STAGE;
+use crate::error::TransferError;
+use crate::geom::{points_bbox, vertex};
+use crate::params::TransferParams;
+
+/// `SeedKey::index` of the per-face voting points.
+const STREAM_VOTES: u64 = 2;
+
+/// Labels of every face of a mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaceLabels {
+    /// One label per triangle, in the mesh's face order.
+    pub labels: Vec<u8>,
+    /// Surface area per label present, square metres (object frame), ascending by label.
+    pub per_label_area: Vec<(u8, f64)>,
+    /// Faces whose vote the component cleanup overrode.
+    pub relabelled_faces: usize,
+    /// Their area, square metres.
+    pub relabelled_area: f64,
+    /// Number of connected components (across manifold edges) of the welded mesh.
+    pub components: usize,
+}
+
+/// Labels every face of `mesh` by voting over points on it; see the module documentation.
+///
+/// `aligned_points_in_object` are the annotation points already mapped into the mesh's frame
+/// (see [`crate::Alignment::transform_points`]); `point_labels` holds one label per point.
+pub fn transfer_face_labels(
+    mesh: &Mesh,
+    aligned_points_in_object: &[[f64; 3]],
+    point_labels: &[u8],
+    params: &TransferParams,
+    build_seed: u64,
+    object_id: &str,
+) -> Result<FaceLabels, TransferError> {
+    params.validate()?;
+    mesh.validate()?;
+    points_bbox("aligned annotation points", aligned_points_in_object)?;
+    if point_labels.len() != aligned_points_in_object.len() {
+        return Err(TransferError::LabelCountMismatch {
+            points: aligned_points_in_object.len(),
+            labels: point_labels.len(),
+        });
+    }
+    let points_f32: Vec<[f32; 3]> = aligned_points_in_object
+        .iter()
+        .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
+        .collect();
+    let tree = ImmutableKdTree::<f32, 3>::new_from_slice(&points_f32).map_err(|e| {
+        TransferError::KdTree {
+            what: "aligned annotation points",
+            reason: e.to_string(),
+        }
+    })?;
+    let mut rng = SeedKey {
+        build_seed,
+        stage: STAGE,
+        object_id,
+        part: -1,
+        index: STREAM_VOTES,
+    }
+    .rng();
+
+    let mut labels = Vec::with_capacity(mesh.triangles.len());
+    // (label, votes, nearest squared distance among its voters); reused for every face.
+    let mut votes: Vec<(u8, u32, f32)> = Vec::with_capacity(params.samples_per_face + 1);
+    for t in &mesh.triangles {
+        let (a, b, c) = (vertex(mesh, t[0]), vertex(mesh, t[1]), vertex(mesh, t[2]));
+        votes.clear();
+        for k in 0..=params.samples_per_face {
+            let p = if k == 0 {
+                (a + b + c) / 3.0
+            } else {
+                let (mut r1, mut r2) = (rng.f64(), rng.f64());
+                if r1 + r2 > 1.0 {
+                    r1 = 1.0 - r1;
+                    r2 = 1.0 - r2;
+                }
+                a + (b - a) * r1 + (c - a) * r2
+            };
+            let nn = tree
+                .query(&[p.x as f32, p.y as f32, p.z as f32])
+                .nearest_one::<SquaredEuclidean<f32>>()
+                .execute();
+            let label = point_labels[nn.item as usize];
+            match votes.iter_mut().find(|v| v.0 == label) {
+                Some(v) => {
+                    v.1 += 1;
+                    v.2 = v.2.min(nn.distance);
+                }
+                None => votes.push((label, 1, nn.distance)),
+            }
+        }
+        // Most votes; ties go to the label with the nearest voter, then the smaller label.
+        let winner = votes
+            .iter()
+            .min_by(|x, y| {
+                y.1.cmp(&x.1)
+                    .then(x.2.total_cmp(&y.2))
+                    .then(x.0.cmp(&y.0))
+            })
+            .map_or(0, |v| v.0);
+        labels.push(winner);
+    }
+
+    let areas = mesh.triangle_areas();
+    let (component, components) = face_components(mesh);
+    let (relabelled_faces, relabelled_area) = if params.component_cleanup {
+        component_majority(
+            &mut labels,
+            &areas,
+            &component,
+            components,
+            params.component_majority,
+        )
+    } else {
+        (0, 0.0)
+    };
+
+    Ok(FaceLabels {
+        per_label_area: per_label_area(&labels, &areas),
+        labels,
+        relabelled_faces,
+        relabelled_area,
+        components,
+    })
+}
+
+fn per_label_area(labels: &[u8], areas: &[f64]) -> Vec<(u8, f64)> {
+    let mut sum = [0.0f64; 256];
+    let mut seen = [false; 256];
+    for (&l, &a) in labels.iter().zip(areas) {
+        sum[l as usize] += a;
+        seen[l as usize] = true;
+    }
+    (0..=255u8)
+        .filter(|&l| seen[l as usize])
+        .map(|l| (l, sum[l as usize]))
+        .collect()
+}
+
+/// Components of the faces joined across manifold edges after welding vertices by exact
+/// position. Returns
+/// the component of each face (dense ids, numbered in face order) and their count.
+pub(crate) fn face_components(mesh: &Mesh) -> (Vec<u32>, usize) {
+    // Weld: -0.0 and 0.0 are the same position.
+    let key = |v: &[f32; 3]| v.map(|c| if c == 0.0 { 0u32 } else { c.to_bits() });
+    let mut order: Vec<u32> = (0..mesh.vertices.len() as u32).collect();
+    order.sort_unstable_by_key(|&i| key(&mesh.vertices[i as usize]));
+    let mut welded = vec![0u32; mesh.vertices.len()];
+    let mut id = 0u32;
+    for w in 0..order.len() {
+        if w > 0
+            && key(&mesh.vertices[order[w] as usize]) != key(&mesh.vertices[order[w - 1] as usize])
+        {
+            id += 1;
+        }
+        welded[order[w] as usize] = id;
+    }
+
+    let mut edges: Vec<(u64, u32)> = Vec::with_capacity(mesh.triangles.len() * 3);
+    for (f, t) in mesh.triangles.iter().enumerate() {
+        for (i, j) in [(0, 1), (1, 2), (2, 0)] {
+            let (a, b) = (welded[t[i] as usize], welded[t[j] as usize]);
+            if a != b {
+                let (lo, hi) = (a.min(b) as u64, a.max(b) as u64);
+                edges.push((lo << 32 | hi, f as u32));
+            }
+        }
+    }
+    edges.sort_unstable();
+
+    let mut parent: Vec<u32> = (0..mesh.triangles.len() as u32).collect();
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            let gp = parent[parent[x as usize] as usize];
+            parent[x as usize] = gp;
+            x = gp;
+        }
+        x
+    }
+    // Join faces only across manifold edges (exactly two faces): where two closed parts touch
+    // along a shared edge line, that edge has four or more faces, and the parts stay apart.
+    for run in edges.chunk_by(|x, y| x.0 == y.0) {
+        if let [a, b] = run {
+            let (ra, rb) = (find(&mut parent, a.1), find(&mut parent, b.1));
+            if ra != rb {
+                // The smaller root wins so the structure does not depend on the sort's tie order.
+                let (lo, hi) = (ra.min(rb), ra.max(rb));
+                parent[hi as usize] = lo;
+            }
+        }
+    }
+    let mut dense = vec![u32::MAX; mesh.triangles.len()];
+    let mut out = Vec::with_capacity(mesh.triangles.len());
+    let mut count = 0u32;
+    for f in 0..mesh.triangles.len() as u32 {
+        let root = find(&mut parent, f) as usize;
+        if dense[root] == u32::MAX {
+            dense[root] = count;
+            count += 1;
+        }
+        out.push(dense[root]);
+    }
+    (out, count as usize)
+}
+
+/// Gives each component whose largest label covers at least `threshold` of its area that
+/// label everywhere. Returns (faces changed, area changed).
+pub(crate) fn component_majority(
+    labels: &mut [u8],
+    areas: &[f64],
+    component: &[u32],
+    components: usize,
+    threshold: f64,
+) -> (usize, f64) {
+    // Counting sort of the faces by component.
+    let mut start = vec![0usize; components + 1];
+    for &c in component {
+        start[c as usize + 1] += 1;
+    }
+    for i in 0..components {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut faces = vec![0u32; component.len()];
+    for (f, &c) in component.iter().enumerate() {
+        faces[fill[c as usize]] = f as u32;
+        fill[c as usize] += 1;
+    }
+
+    let mut changed = (0usize, 0.0f64);
+    let mut label_area: Vec<(u8, f64)> = Vec::new();
+    for c in 0..components {
+        let group = &faces[start[c]..start[c + 1]];
+        label_area.clear();
+        let mut total = 0.0;
+        for &f in group {
+            let (l, a) = (labels[f as usize], areas[f as usize]);
+            total += a;
+            match label_area.iter_mut().find(|x| x.0 == l) {
+                Some(x) => x.1 += a,
+                None => label_area.push((l, a)),
+            }
+        }
+        if label_area.len() < 2 || !(total > 0.0) {
+            continue;
+        }
+        let Some(&(major, major_area)) = label_area
+            .iter()
+            .min_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)))
+        else {
+            continue;
+        };
+        if major_area / total >= threshold {
+            for &f in group {
+                if labels[f as usize] != major {
+                    labels[f as usize] = major;
+                    changed.0 += 1;
+                    changed.1 += areas[f as usize];
+                }
+            }
+        }
+    }
+    changed
+}
+
+/// Area-weighted fraction of faces where `predicted` equals `truth`. Faces missing from either
+/// slice count as disagreements; a mesh without area gives 0.
+pub fn area_agreement(mesh: &Mesh, predicted: &[u8], truth: &[u8]) -> f64 {
+    let mut total = 0.0;
+    let mut same = 0.0;
+    for (f, t) in mesh.triangles.iter().enumerate() {
+        // Not validated here, so an out-of-range index counts as zero area instead of panicking.
+        let a = if t.iter().all(|&i| (i as usize) < mesh.vertices.len()) {
+            mesh.triangle_area(*t)
+        } else {
+            0.0
+        };
+        total += a;
+        if let (Some(p), Some(q)) = (predicted.get(f), truth.get(f))
+            && p == q
+        {
+            same += a;
+        }
+    }
+    if total > 0.0 { same / total } else { 0.0 }
+}

@@ -1,0 +1,456 @@
+//! End-to-end tests of the `langshape` binary over real builds of the procedural source:
+//! resume after SIGKILL, re-runs on changed parameters, thread and rank independence, bad-input
+//! quarantine, and read-back of the Parquet shards.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use arrow::array::{Array, ListArray, StringArray, UInt8Array};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+const BIN: &str = env!("CARGO_BIN_EXE_langshape");
+
+fn langshape(args: &[&str]) -> Output {
+    let out = Command::new(BIN)
+        .args(args)
+        .env_remove("RUST_LOG")
+        .output()
+        .expect("run langshape");
+    if !out.status.success() {
+        eprintln!(
+            "langshape {args:?} failed:\nstdout:\n{}\nstderr:\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    out
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = langshape(args);
+    assert!(out.status.success(), "langshape {args:?} failed");
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// A small procedural manifest: `cats` categories, one object each.
+fn manifest(dir: &Path, name: &str, cats: &[&str], shards: u32, extra: &str) -> PathBuf {
+    let list: Vec<String> = cats.iter().map(|c| format!("\"{c}\"")).collect();
+    let text = format!(
+        "[build]\nname = \"{name}\"\nseed = 11\nshards = {shards}\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [{}]\n{extra}\n",
+        list.join(", ")
+    );
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const SMALL: &[&str] = &["mug", "knife", "chair", "table", "bag", "laptop"];
+
+/// Every file of a build outside `_state/`, by relative path.
+fn output_files(root: &Path) -> BTreeMap<String, Vec<u8>> {
+    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let e = e.unwrap();
+            let p = e.path();
+            let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+            if rel == "_state" {
+                continue;
+            }
+            if e.file_type().unwrap().is_dir() {
+                walk(root, &p, out);
+            } else {
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(root, root, &mut out);
+    out
+}
+
+fn assert_same_outputs(a: &Path, b: &Path) {
+    let fa = output_files(a);
+    let fb = output_files(b);
+    let ka: Vec<&String> = fa.keys().collect();
+    let kb: Vec<&String> = fb.keys().collect();
+    assert_eq!(ka, kb, "different file sets");
+    for (k, v) in &fa {
+        assert!(v == &fb[k], "{k} differs between {} and {}", a.display(), b.display());
+    }
+    assert!(fa.keys().any(|k| k.starts_with("clouds/")));
+    assert!(fa.contains_key("dataset.json"));
+}
+
+fn read_batches(path: &Path) -> Vec<arrow::array::RecordBatch> {
+    let f = std::fs::File::open(path).unwrap();
+    ParquetRecordBatchReaderBuilder::try_new(f)
+        .unwrap()
+        .build()
+        .unwrap()
+        .map(|b| b.unwrap())
+        .collect()
+}
+
+fn table_files(root: &Path, table: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root.join(table))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn quarantine_lines(root: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(root.join("_state/quarantine.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn build_writes_13_observations_per_object_with_labels_in_range() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = manifest(tmp.path(), "shape", SMALL, 2, "");
+    let out = tmp.path().join("out");
+    ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+
+    let mut per_object: BTreeMap<String, Vec<(String, usize)>> = BTreeMap::new();
+    for f in table_files(&out, "clouds") {
+        for b in read_batches(&f) {
+            let ids = b.column_by_name("object_id").unwrap();
+            let ids = ids.as_any().downcast_ref::<StringArray>().unwrap();
+            let kinds = b.column_by_name("kind").unwrap();
+            let kinds = kinds.as_any().downcast_ref::<StringArray>().unwrap();
+            let cats = b.column_by_name("category").unwrap();
+            let cats = cats.as_any().downcast_ref::<StringArray>().unwrap();
+            let labels = b.column_by_name("labels").unwrap();
+            let labels = labels.as_any().downcast_ref::<ListArray>().unwrap();
+            let points = b.column_by_name("points").unwrap();
+            let points = points.as_any().downcast_ref::<ListArray>().unwrap();
+            for i in 0..b.num_rows() {
+                let n = points.value(i).len();
+                let l = labels.value(i);
+                let l = l.as_any().downcast_ref::<UInt8Array>().unwrap();
+                assert_eq!(l.len(), n);
+                let cat = langshape_schema::category_by_name(cats.value(i)).unwrap();
+                for v in l.values() {
+                    assert!(cat.local_label(*v).is_some(), "label {v} not in {}", cat.name);
+                }
+                per_object
+                    .entry(ids.value(i).to_string())
+                    .or_default()
+                    .push((kinds.value(i).to_string(), n));
+            }
+        }
+    }
+    assert_eq!(per_object.len(), SMALL.len(), "{per_object:?}");
+    for (id, obs) in &per_object {
+        assert_eq!(obs.len(), 13, "{id}");
+        assert_eq!(obs.iter().filter(|(k, n)| k == "full" && *n == 10_000).count(), 1);
+        assert_eq!(obs.iter().filter(|(k, n)| k == "partial" && *n == 4096).count(), 12);
+    }
+    // The dataset description agrees with the files.
+    let ds: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("dataset.json")).unwrap()).unwrap();
+    assert_eq!(ds["tables"]["clouds"]["rows"], 13 * SMALL.len() as u64);
+    assert_eq!(ds["tables"]["objects"]["rows"], SMALL.len() as u64);
+    for shard in ds["tables"]["clouds"]["shards"].as_array().unwrap() {
+        let bytes = std::fs::read(out.join(shard["path"].as_str().unwrap())).unwrap();
+        assert_eq!(
+            shard["sha256"].as_str().unwrap(),
+            langshape::writer::sha256_hex(&bytes)
+        );
+    }
+    // Label transfer quality is recorded, and high, on procedural objects.
+    for f in table_files(&out, "objects") {
+        for b in read_batches(&f) {
+            let recs = langshape_schema::tables::objects_from_batch(&b).unwrap();
+            for r in recs {
+                let a = r.label_agreement.expect("procedural objects carry ground truth");
+                assert!(a >= 0.99, "{}: agreement {a}", r.object_id);
+                assert!(r.icp_fitness > 0.9, "{}: fitness {}", r.object_id, r.icp_fitness);
+            }
+        }
+    }
+    // A second run does nothing.
+    let again = ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    for line in again.lines().filter(|l| l.starts_with("ingest") || l.starts_with("render")) {
+        let cols: Vec<&str> = line.split_whitespace().collect();
+        assert_eq!(cols[1], "0", "re-run ran shards: {line}");
+    }
+}
+
+#[test]
+fn killed_build_resumes_to_the_same_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = manifest(tmp.path(), "kill", SMALL, 4, "");
+    let reference = tmp.path().join("ref");
+    ok(&["build", m.to_str().unwrap(), "--out", reference.to_str().unwrap(), "--quiet"]);
+
+    let out = tmp.path().join("killed");
+    // Kill once after a few shards are committed and once while the first stage runs.
+    for wait_for_markers in [5usize, 1, 9] {
+        let mut child = Command::new(BIN)
+            .args(["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let start = Instant::now();
+        loop {
+            let markers: usize = ["ingest", "label_transfer", "render"]
+                .iter()
+                .map(|s| {
+                    std::fs::read_dir(out.join("_state").join(s))
+                        .map(|d| d.count())
+                        .unwrap_or(0)
+                })
+                .sum();
+            if markers >= wait_for_markers || start.elapsed() > Duration::from_secs(120) {
+                break;
+            }
+            if child.try_wait().unwrap().is_some() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let _ = child.kill(); // SIGKILL
+        let _ = child.wait();
+        // No partial file is ever visible under a final name.
+        for (rel, bytes) in output_files(&out) {
+            if rel.ends_with(".parquet") && !rel.contains("/.") {
+                assert!(bytes.ends_with(b"PAR1"), "{rel} is partial");
+            }
+        }
+    }
+    let resumed = ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(resumed.contains("dataset written"), "{resumed}");
+    // Temp files of killed writers are cleaned up once their shard is re-run.
+    assert_same_outputs(&reference, &out);
+}
+
+#[test]
+fn changed_render_parameter_reruns_only_render() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cats = &["mug", "knife"];
+    let m1 = manifest(tmp.path(), "p1", cats, 2, "");
+    let out = tmp.path().join("out");
+    ok(&["build", m1.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let m2 = manifest(tmp.path(), "p1", cats, 2, "[render]\npoints_per_view = 2048\n");
+    let plan: serde_json::Value = serde_json::from_str(&ok(&[
+        "plan",
+        m2.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]))
+    .unwrap();
+    let stages = plan["stages"].as_array().unwrap();
+    let by_name = |n: &str| stages.iter().find(|s| s["stage"] == n).unwrap().clone();
+    assert_eq!(by_name("ingest")["done"], 2);
+    assert_eq!(by_name("label_transfer")["done"], 2);
+    assert_eq!(by_name("render")["stale"], 2);
+    let report = ok(&["build", m2.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let runs: BTreeMap<String, String> = report
+        .lines()
+        .filter_map(|l| {
+            let c: Vec<&str> = l.split_whitespace().collect();
+            (c.len() >= 3 && ["ingest", "label_transfer", "render"].contains(&c[0]))
+                .then(|| (c[0].to_string(), c[1].to_string()))
+        })
+        .collect();
+    assert_eq!(runs["ingest"], "0");
+    assert_eq!(runs["label_transfer"], "0");
+    assert_eq!(runs["render"], "2");
+    let status: serde_json::Value = serde_json::from_str(&ok(&[
+        "status",
+        out.to_str().unwrap(),
+        "--json",
+    ]))
+    .unwrap();
+    for s in status["stages"].as_array().unwrap() {
+        assert_eq!(s["done"], 2, "{s}");
+    }
+}
+
+#[test]
+fn thread_count_and_rank_split_do_not_change_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = manifest(tmp.path(), "det", SMALL, 4, "");
+    let one = tmp.path().join("t1");
+    let two = tmp.path().join("t2");
+    let ranks = tmp.path().join("ranks");
+    ok(&["build", m.to_str().unwrap(), "--out", one.to_str().unwrap(), "--threads", "1", "--quiet"]);
+    ok(&["build", m.to_str().unwrap(), "--out", two.to_str().unwrap(), "--threads", "2", "--quiet"]);
+    assert_same_outputs(&one, &two);
+    for r in 0..4 {
+        let out = ok(&[
+            "build",
+            m.to_str().unwrap(),
+            "--out",
+            ranks.to_str().unwrap(),
+            "--rank",
+            &r.to_string(),
+            "--world-size",
+            "4",
+            "--threads",
+            "1",
+            "--quiet",
+        ]);
+        assert!(out.contains("finalize"), "{out}");
+    }
+    assert!(!ranks.join("dataset.json").exists());
+    ok(&["finalize", ranks.to_str().unwrap()]);
+    assert_same_outputs(&one, &ranks);
+}
+
+#[test]
+fn second_build_on_the_same_folder_is_refused_naming_the_pid() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = manifest(tmp.path(), "lock", SMALL, 2, "");
+    let out = tmp.path().join("out");
+    let mut first = Command::new(BIN)
+        .args(["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let lock = out.join("_state/lock");
+    let start = Instant::now();
+    while std::fs::read_to_string(&lock).unwrap_or_default().trim().is_empty()
+        && start.elapsed() < Duration::from_secs(30)
+    {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let second = langshape(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let finished_first = first.try_wait().unwrap().is_some();
+    first.wait().unwrap();
+    if !finished_first {
+        assert!(!second.status.success());
+        let err = String::from_utf8_lossy(&second.stderr);
+        assert!(err.contains(&first.id().to_string()), "{err}");
+    }
+}
+
+/// Rewrites one file of a generated tree.
+fn corrupt(path: &Path, f: impl FnOnce(String) -> String) {
+    let text = std::fs::read_to_string(path).unwrap();
+    std::fs::write(path, f(text)).unwrap();
+}
+
+#[test]
+fn bad_inputs_are_quarantined_naming_the_file_and_the_rest_builds() {
+    let tmp = tempfile::tempdir().unwrap();
+    let src = tmp.path().join("src");
+    ok(&[
+        "source",
+        "generate",
+        "--out",
+        src.to_str().unwrap(),
+        "--per-category",
+        "2",
+        "--seed",
+        "5",
+        "--categories",
+        "mug,knife,bag",
+    ]);
+    let objs = |synset: &str| -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(src.join("core").join(synset))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    let mugs = objs("03797390");
+    let knives = objs("03624134");
+    let bags = objs("02773838");
+    let obj = |syn: &str, id: &str| src.join(format!("core/{syn}/{id}/models/model_normalized.obj"));
+    // Truncated OBJ: cut in the middle of a face line.
+    corrupt(&obj("03797390", &mugs[0]), |t| {
+        let cut = t.rfind("\nf ").unwrap() + 4;
+        t[..cut].to_string()
+    });
+    // A NaN vertex.
+    corrupt(&obj("03624134", &knives[0]), |t| t.replacen("\nv ", "\nv nan 0 0\nv ", 1));
+    // A .seg one line short.
+    corrupt(
+        &src.join(format!("part/02773838/points_label/{}.seg", bags[0])),
+        |t| {
+            let mut lines: Vec<&str> = t.lines().collect();
+            lines.pop();
+            lines.join("\n") + "\n"
+        },
+    );
+    // An unknown synset listed in the category file, with one object.
+    corrupt(&src.join("part/synsetoffset2category.txt"), |t| t + "Spoon\t09999999\n");
+    std::fs::create_dir_all(src.join("part/09999999/points")).unwrap();
+    std::fs::write(src.join("part/09999999/points/abc.pts"), "0 0 0\n").unwrap();
+
+    let m = tmp.path().join("bad.toml");
+    std::fs::write(
+        &m,
+        "[build]\nname = \"bad\"\nseed = 3\nshards = 2\n[source]\nkind = \"shapenet\"\ncore_root = \"src/core\"\npart_root = \"src/part\"\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let q = quarantine_lines(&out);
+    let find = |needle: &str| {
+        q.iter()
+            .find(|l| l["path"].as_str().unwrap_or("").contains(needle))
+            .unwrap_or_else(|| panic!("no quarantine entry for {needle}: {q:#?}"))
+            .clone()
+    };
+    let truncated = find(&mugs[0]);
+    assert_eq!(truncated["stage"], "ingest");
+    let nan = find(&knives[0]);
+    assert!(nan["reason"].as_str().unwrap().to_lowercase().contains("finite")
+        || nan["reason"].as_str().unwrap().to_lowercase().contains("nan"), "{nan}");
+    let seg = find(&format!("{}.seg", bags[0]));
+    assert!(seg["reason"].as_str().unwrap().contains("line") || seg["reason"].as_str().unwrap().contains("length") || seg["reason"].as_str().unwrap().contains("points"), "{seg}");
+    assert!(q.iter().any(|l| l.to_string().contains("09999999")), "{q:#?}");
+    // The three good objects are built.
+    let ds: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("dataset.json")).unwrap()).unwrap();
+    assert_eq!(ds["tables"]["objects"]["rows"], 3, "{ds}");
+    assert_eq!(ds["tables"]["clouds"]["rows"], 3 * 13);
+}
+
+#[test]
+fn manifest_typo_is_rejected_before_any_work_naming_the_key() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = manifest(tmp.path(), "typo", SMALL, 2, "[render]\npoints_per_veiw = 10\n");
+    let out = tmp.path().join("out");
+    let r = langshape(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!r.status.success());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("points_per_veiw"), "{err}");
+    assert!(!out.join("_state").exists(), "work started before validation");
+}
+
+/// The shards read back by pyarrow (a real consumer), when the project's venv is set up.
+#[test]
+fn pyarrow_reads_the_shards() {
+    let py = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.tools/venv/bin/python");
+    if !py.exists() {
+        eprintln!("skipped: run scripts/setup.sh to install pyarrow into .tools/venv");
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let m = manifest(tmp.path(), "py", &["mug", "guitar"], 2, "");
+    let out = tmp.path().join("out");
+    ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/read_back.py");
+    let r = Command::new(&py).arg(&script).arg(&out).arg("2").output().unwrap();
+    assert!(
+        r.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&r.stdout),
+        String::from_utf8_lossy(&r.stderr)
+    );
+}
