@@ -2,6 +2,9 @@
 //! resume after SIGKILL, re-runs on changed parameters, thread and rank independence, bad-input
 //! quarantine, and read-back of the Parquet shards.
 
+// Test helpers outside #[test] functions fail loudly by design.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -77,7 +80,12 @@ fn assert_same_outputs(a: &Path, b: &Path) {
     let kb: Vec<&String> = fb.keys().collect();
     assert_eq!(ka, kb, "different file sets");
     for (k, v) in &fa {
-        assert!(v == &fb[k], "{k} differs between {} and {}", a.display(), b.display());
+        assert!(
+            v == &fb[k],
+            "{k} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
     }
     assert!(fa.keys().any(|k| k.starts_with("clouds/")));
     assert!(fa.contains_key("dataset.json"));
@@ -116,7 +124,13 @@ fn build_writes_13_observations_per_object_with_labels_in_range() {
     let tmp = tempfile::tempdir().unwrap();
     let m = manifest(tmp.path(), "shape", SMALL, 2, "");
     let out = tmp.path().join("out");
-    ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    ok(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
 
     let mut per_object: BTreeMap<String, Vec<(String, usize)>> = BTreeMap::new();
     for f in table_files(&out, "clouds") {
@@ -138,7 +152,11 @@ fn build_writes_13_observations_per_object_with_labels_in_range() {
                 assert_eq!(l.len(), n);
                 let cat = langshape_schema::category_by_name(cats.value(i)).unwrap();
                 for v in l.values() {
-                    assert!(cat.local_label(*v).is_some(), "label {v} not in {}", cat.name);
+                    assert!(
+                        cat.local_label(*v).is_some(),
+                        "label {v} not in {}",
+                        cat.name
+                    );
                 }
                 per_object
                     .entry(ids.value(i).to_string())
@@ -150,8 +168,18 @@ fn build_writes_13_observations_per_object_with_labels_in_range() {
     assert_eq!(per_object.len(), SMALL.len(), "{per_object:?}");
     for (id, obs) in &per_object {
         assert_eq!(obs.len(), 13, "{id}");
-        assert_eq!(obs.iter().filter(|(k, n)| k == "full" && *n == 10_000).count(), 1);
-        assert_eq!(obs.iter().filter(|(k, n)| k == "partial" && *n == 4096).count(), 12);
+        assert_eq!(
+            obs.iter()
+                .filter(|(k, n)| k == "full" && *n == 10_000)
+                .count(),
+            1
+        );
+        assert_eq!(
+            obs.iter()
+                .filter(|(k, n)| k == "partial" && *n == 4096)
+                .count(),
+            12
+        );
     }
     // The dataset description agrees with the files.
     let ds: serde_json::Value =
@@ -170,15 +198,31 @@ fn build_writes_13_observations_per_object_with_labels_in_range() {
         for b in read_batches(&f) {
             let recs = langshape_schema::tables::objects_from_batch(&b).unwrap();
             for r in recs {
-                let a = r.label_agreement.expect("procedural objects carry ground truth");
+                let a = r
+                    .label_agreement
+                    .expect("procedural objects carry ground truth");
                 assert!(a >= 0.99, "{}: agreement {a}", r.object_id);
-                assert!(r.icp_fitness > 0.9, "{}: fitness {}", r.object_id, r.icp_fitness);
+                assert!(
+                    r.icp_fitness > 0.9,
+                    "{}: fitness {}",
+                    r.object_id,
+                    r.icp_fitness
+                );
             }
         }
     }
     // A second run does nothing.
-    let again = ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
-    for line in again.lines().filter(|l| l.starts_with("ingest") || l.starts_with("render")) {
+    let again = ok(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    for line in again
+        .lines()
+        .filter(|l| l.starts_with("ingest") || l.starts_with("render"))
+    {
         let cols: Vec<&str> = line.split_whitespace().collect();
         assert_eq!(cols[1], "0", "re-run ran shards: {line}");
     }
@@ -189,13 +233,25 @@ fn killed_build_resumes_to_the_same_bytes() {
     let tmp = tempfile::tempdir().unwrap();
     let m = manifest(tmp.path(), "kill", SMALL, 4, "");
     let reference = tmp.path().join("ref");
-    ok(&["build", m.to_str().unwrap(), "--out", reference.to_str().unwrap(), "--quiet"]);
+    ok(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        reference.to_str().unwrap(),
+        "--quiet",
+    ]);
 
     let out = tmp.path().join("killed");
     // Kill once after a few shards are committed and once while the first stage runs.
     for wait_for_markers in [5usize, 1, 9] {
         let mut child = Command::new(BIN)
-            .args(["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+            .args([
+                "build",
+                m.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--quiet",
+            ])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
@@ -227,7 +283,13 @@ fn killed_build_resumes_to_the_same_bytes() {
             }
         }
     }
-    let resumed = ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let resumed = ok(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     assert!(resumed.contains("dataset written"), "{resumed}");
     // Temp files of killed writers are cleaned up once their shard is re-run.
     assert_same_outputs(&reference, &out);
@@ -239,8 +301,20 @@ fn changed_render_parameter_reruns_only_render() {
     let cats = &["mug", "knife"];
     let m1 = manifest(tmp.path(), "p1", cats, 2, "");
     let out = tmp.path().join("out");
-    ok(&["build", m1.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
-    let m2 = manifest(tmp.path(), "p1", cats, 2, "[render]\npoints_per_view = 2048\n");
+    ok(&[
+        "build",
+        m1.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let m2 = manifest(
+        tmp.path(),
+        "p1",
+        cats,
+        2,
+        "[render]\npoints_per_view = 2048\n",
+    );
     let plan: serde_json::Value = serde_json::from_str(&ok(&[
         "plan",
         m2.to_str().unwrap(),
@@ -254,7 +328,13 @@ fn changed_render_parameter_reruns_only_render() {
     assert_eq!(by_name("ingest")["done"], 2);
     assert_eq!(by_name("label_transfer")["done"], 2);
     assert_eq!(by_name("render")["stale"], 2);
-    let report = ok(&["build", m2.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let report = ok(&[
+        "build",
+        m2.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     let runs: BTreeMap<String, String> = report
         .lines()
         .filter_map(|l| {
@@ -266,12 +346,8 @@ fn changed_render_parameter_reruns_only_render() {
     assert_eq!(runs["ingest"], "0");
     assert_eq!(runs["label_transfer"], "0");
     assert_eq!(runs["render"], "2");
-    let status: serde_json::Value = serde_json::from_str(&ok(&[
-        "status",
-        out.to_str().unwrap(),
-        "--json",
-    ]))
-    .unwrap();
+    let status: serde_json::Value =
+        serde_json::from_str(&ok(&["status", out.to_str().unwrap(), "--json"])).unwrap();
     for s in status["stages"].as_array().unwrap() {
         assert_eq!(s["done"], 2, "{s}");
     }
@@ -284,8 +360,24 @@ fn thread_count_and_rank_split_do_not_change_bytes() {
     let one = tmp.path().join("t1");
     let two = tmp.path().join("t2");
     let ranks = tmp.path().join("ranks");
-    ok(&["build", m.to_str().unwrap(), "--out", one.to_str().unwrap(), "--threads", "1", "--quiet"]);
-    ok(&["build", m.to_str().unwrap(), "--out", two.to_str().unwrap(), "--threads", "2", "--quiet"]);
+    ok(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        one.to_str().unwrap(),
+        "--threads",
+        "1",
+        "--quiet",
+    ]);
+    ok(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        two.to_str().unwrap(),
+        "--threads",
+        "2",
+        "--quiet",
+    ]);
     assert_same_outputs(&one, &two);
     for r in 0..4 {
         let out = ok(&[
@@ -314,19 +406,34 @@ fn second_build_on_the_same_folder_is_refused_naming_the_pid() {
     let m = manifest(tmp.path(), "lock", SMALL, 2, "");
     let out = tmp.path().join("out");
     let mut first = Command::new(BIN)
-        .args(["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        .args([
+            "build",
+            m.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     let lock = out.join("_state/lock");
     let start = Instant::now();
-    while std::fs::read_to_string(&lock).unwrap_or_default().trim().is_empty()
+    while std::fs::read_to_string(&lock)
+        .unwrap_or_default()
+        .trim()
+        .is_empty()
         && start.elapsed() < Duration::from_secs(30)
     {
         std::thread::sleep(Duration::from_millis(5));
     }
-    let second = langshape(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let second = langshape(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     let finished_first = first.try_wait().unwrap().is_some();
     first.wait().unwrap();
     if !finished_first {
@@ -369,14 +476,17 @@ fn bad_inputs_are_quarantined_naming_the_file_and_the_rest_builds() {
     let mugs = objs("03797390");
     let knives = objs("03624134");
     let bags = objs("02773838");
-    let obj = |syn: &str, id: &str| src.join(format!("core/{syn}/{id}/models/model_normalized.obj"));
+    let obj =
+        |syn: &str, id: &str| src.join(format!("core/{syn}/{id}/models/model_normalized.obj"));
     // Truncated OBJ: cut in the middle of a face line.
     corrupt(&obj("03797390", &mugs[0]), |t| {
         let cut = t.rfind("\nf ").unwrap() + 4;
         t[..cut].to_string()
     });
     // A NaN vertex.
-    corrupt(&obj("03624134", &knives[0]), |t| t.replacen("\nv ", "\nv nan 0 0\nv ", 1));
+    corrupt(&obj("03624134", &knives[0]), |t| {
+        t.replacen("\nv ", "\nv nan 0 0\nv ", 1)
+    });
     // A .seg one line short.
     corrupt(
         &src.join(format!("part/02773838/points_label/{}.seg", bags[0])),
@@ -387,7 +497,9 @@ fn bad_inputs_are_quarantined_naming_the_file_and_the_rest_builds() {
         },
     );
     // An unknown synset listed in the category file, with one object.
-    corrupt(&src.join("part/synsetoffset2category.txt"), |t| t + "Spoon\t09999999\n");
+    corrupt(&src.join("part/synsetoffset2category.txt"), |t| {
+        t + "Spoon\t09999999\n"
+    });
     std::fs::create_dir_all(src.join("part/09999999/points")).unwrap();
     std::fs::write(src.join("part/09999999/points/abc.pts"), "0 0 0\n").unwrap();
 
@@ -398,7 +510,13 @@ fn bad_inputs_are_quarantined_naming_the_file_and_the_rest_builds() {
     )
     .unwrap();
     let out = tmp.path().join("out");
-    ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    ok(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     let q = quarantine_lines(&out);
     let find = |needle: &str| {
         q.iter()
@@ -409,11 +527,30 @@ fn bad_inputs_are_quarantined_naming_the_file_and_the_rest_builds() {
     let truncated = find(&mugs[0]);
     assert_eq!(truncated["stage"], "ingest");
     let nan = find(&knives[0]);
-    assert!(nan["reason"].as_str().unwrap().to_lowercase().contains("finite")
-        || nan["reason"].as_str().unwrap().to_lowercase().contains("nan"), "{nan}");
+    assert!(
+        nan["reason"]
+            .as_str()
+            .unwrap()
+            .to_lowercase()
+            .contains("finite")
+            || nan["reason"]
+                .as_str()
+                .unwrap()
+                .to_lowercase()
+                .contains("nan"),
+        "{nan}"
+    );
     let seg = find(&format!("{}.seg", bags[0]));
-    assert!(seg["reason"].as_str().unwrap().contains("line") || seg["reason"].as_str().unwrap().contains("length") || seg["reason"].as_str().unwrap().contains("points"), "{seg}");
-    assert!(q.iter().any(|l| l.to_string().contains("09999999")), "{q:#?}");
+    assert!(
+        seg["reason"].as_str().unwrap().contains("line")
+            || seg["reason"].as_str().unwrap().contains("length")
+            || seg["reason"].as_str().unwrap().contains("points"),
+        "{seg}"
+    );
+    assert!(
+        q.iter().any(|l| l.to_string().contains("09999999")),
+        "{q:#?}"
+    );
     // The three good objects are built.
     let ds: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("dataset.json")).unwrap()).unwrap();
@@ -424,13 +561,22 @@ fn bad_inputs_are_quarantined_naming_the_file_and_the_rest_builds() {
 #[test]
 fn manifest_typo_is_rejected_before_any_work_naming_the_key() {
     let tmp = tempfile::tempdir().unwrap();
-    let m = manifest(tmp.path(), "typo", SMALL, 2, "[render]\npoints_per_veiw = 10\n");
+    let m = manifest(
+        tmp.path(),
+        "typo",
+        SMALL,
+        2,
+        "[render]\npoints_per_veiw = 10\n",
+    );
     let out = tmp.path().join("out");
     let r = langshape(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(!r.status.success());
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(err.contains("points_per_veiw"), "{err}");
-    assert!(!out.join("_state").exists(), "work started before validation");
+    assert!(
+        !out.join("_state").exists(),
+        "work started before validation"
+    );
 }
 
 /// The shards read back by pyarrow (a real consumer), when the project's venv is set up.
@@ -444,13 +590,154 @@ fn pyarrow_reads_the_shards() {
     let tmp = tempfile::tempdir().unwrap();
     let m = manifest(tmp.path(), "py", &["mug", "guitar"], 2, "");
     let out = tmp.path().join("out");
-    ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    ok(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/read_back.py");
-    let r = Command::new(&py).arg(&script).arg(&out).arg("2").output().unwrap();
+    let r = Command::new(&py)
+        .arg(&script)
+        .arg(&out)
+        .arg("2")
+        .output()
+        .unwrap();
     assert!(
         r.status.success(),
         "{}\n{}",
         String::from_utf8_lossy(&r.stdout),
         String::from_utf8_lossy(&r.stderr)
     );
+}
+
+/// A closed, outward-wound box as OBJ text (1-based indices from `base`).
+fn obj_box(min: [f64; 3], max: [f64; 3], base: usize) -> String {
+    let mut s = String::new();
+    for i in 0..8 {
+        let p = [
+            if i & 1 == 0 { min[0] } else { max[0] },
+            if i & 2 == 0 { min[1] } else { max[1] },
+            if i & 4 == 0 { min[2] } else { max[2] },
+        ];
+        s += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+    }
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    for q in quads {
+        let [a, b, c, d] = q.map(|k| k + base);
+        s += &format!("f {a} {b} {c}\nf {a} {c} {d}\n");
+    }
+    s
+}
+
+#[test]
+fn mesh_folder_objects_build_with_their_group_labels() {
+    let tmp = tempfile::tempdir().unwrap();
+    let objs = tmp.path().join("objs");
+    std::fs::create_dir_all(&objs).unwrap();
+    for (name, handle_len) in [("cup_a", 0.3), ("cup_b", 0.5)] {
+        let text = format!(
+            "o cup\n{}o grip\n{}",
+            obj_box([-0.5, -0.5, 0.0], [0.5, 0.5, 1.2], 1),
+            obj_box([0.5, -0.1, 0.3], [0.5 + handle_len, 0.1, 0.9], 9)
+        );
+        std::fs::write(objs.join(format!("{name}.obj")), text).unwrap();
+    }
+    std::fs::write(
+        objs.join("parts.toml"),
+        "[default]\ncategory = \"mug\"\n[default.groups]\ncup = \"body\"\ngrip = \"handle\"\n",
+    )
+    .unwrap();
+    let m = tmp.path().join("folder.toml");
+    std::fs::write(
+        &m,
+        "[build]\nname = \"folder\"\nseed = 1\nshards = 1\n[source]\nkind = \"mesh-folder\"\nroot = \"objs\"\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    ok(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let objects: Vec<_> = table_files(&out, "objects")
+        .iter()
+        .flat_map(|f| read_batches(f))
+        .flat_map(|b| langshape_schema::tables::objects_from_batch(&b).unwrap())
+        .collect();
+    assert_eq!(objects.len(), 2);
+    for o in &objects {
+        assert_eq!(o.source_kind, "mesh-folder");
+        let labels: Vec<u8> = o.parts.iter().map(|p| p.part_label).collect();
+        assert_eq!(labels, vec![36, 37], "{o:?}");
+        assert!(o.parts.iter().all(|p| p.face_count == 12));
+    }
+    let clouds: Vec<_> = table_files(&out, "clouds")
+        .iter()
+        .flat_map(|f| read_batches(f))
+        .flat_map(|b| langshape_schema::tables::clouds_from_batch(&b).unwrap())
+        .collect();
+    assert_eq!(clouds.len(), 26);
+    for c in &clouds {
+        assert!(c.labels.iter().all(|l| *l == 36 || *l == 37));
+        // Points labelled handle lie on the handle box, beyond the cup's side.
+        let o = objects.iter().find(|o| o.object_id == c.object_id).unwrap();
+        let x_cup_m = 0.5 * o.scale;
+        for (p, l) in c.points.iter().zip(&c.labels) {
+            if *l == 36 {
+                assert!(p[0] as f64 >= x_cup_m - 1e-5, "{p:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn normal_variant_of_the_annotations_builds_the_same_objects() {
+    let tmp = tempfile::tempdir().unwrap();
+    let src = tmp.path().join("src");
+    ok(&[
+        "source",
+        "generate",
+        "--out",
+        src.to_str().unwrap(),
+        "--seed",
+        "9",
+        "--categories",
+        "mug,rocket",
+    ]);
+    let m = tmp.path().join("normal.toml");
+    std::fs::write(
+        &m,
+        "[build]\nname = \"normal\"\nseed = 3\nshards = 1\n[source]\nkind = \"shapenet\"\ncore_root = \"src/core\"\npart_root = \"src/part_normal\"\nvariant = \"normal\"\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    ok(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let objects: Vec<_> = table_files(&out, "objects")
+        .iter()
+        .flat_map(|f| read_batches(f))
+        .flat_map(|b| langshape_schema::tables::objects_from_batch(&b).unwrap())
+        .collect();
+    assert_eq!(objects.len(), 2);
+    for o in &objects {
+        assert_eq!(o.source_kind, "shapenet-normal");
+        assert!(o.points_path.ends_with(".txt"), "{}", o.points_path);
+        assert!(o.label_agreement.unwrap() > 0.99, "{o:?}");
+    }
 }

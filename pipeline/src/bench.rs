@@ -44,9 +44,9 @@ pub fn run(per_category: u32, seed: u64, repeats: u32) -> Result<(), EngineError
             });
             let [lo, hi] = scale.get(category.name).unwrap_or([0.1, 0.3]);
             let extent = obj.mesh.aabb().extents().into_iter().fold(0.0f64, f64::max);
-            let mesh = obj
-                .mesh
-                .transformed(&Similarity::from_scaling(0.5 * (lo + hi) / extent.max(1e-9)));
+            let mesh = obj.mesh.transformed(&Similarity::from_scaling(
+                0.5 * (lo + hi) / extent.max(1e-9),
+            ));
             let labels: Vec<u8> = obj
                 .point_labels_local
                 .iter()

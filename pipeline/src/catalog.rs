@@ -30,9 +30,7 @@ impl Catalog {
         let categories: Vec<&str> = manifest.categories().iter().map(|c| c.name).collect();
         let (scan, roots, kind) = match &manifest.source {
             SourceSection::Procedural {
-                per_category,
-                seed,
-                ..
+                per_category, seed, ..
             } => {
                 let seed = seed.unwrap_or(manifest.build.seed);
                 let tree = dir.source_tree();

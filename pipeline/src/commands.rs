@@ -109,7 +109,8 @@ pub fn status(out: &Path) -> Result<BuildStatus, EngineError> {
 /// What a build of `manifest` into `out` would run or skip (everything runs without `out`).
 pub fn plan(manifest_path: &Path, out: Option<&Path>) -> Result<BuildStatus, EngineError> {
     let manifest = Manifest::load(manifest_path)?;
-    let scratch = Scratch(std::env::temp_dir().join(format!("langshape-plan-{}", std::process::id())));
+    let scratch =
+        Scratch(std::env::temp_dir().join(format!("langshape-plan-{}", std::process::id())));
     let dir = BuildDir::new(out.unwrap_or(&scratch.0));
     let (catalog, _tree) = catalog_without_writing(&manifest, &dir)?;
     status_for(&manifest, &dir, &catalog)
@@ -131,10 +132,13 @@ fn catalog_without_writing(
     manifest: &Manifest,
     dir: &BuildDir,
 ) -> Result<(Catalog, Option<Scratch>), EngineError> {
-    if matches!(manifest.source, crate::manifest::SourceSection::Procedural { .. })
-        && !dir.source_tree().join("langshape-source.json").exists()
+    if matches!(
+        manifest.source,
+        crate::manifest::SourceSection::Procedural { .. }
+    ) && !dir.source_tree().join("langshape-source.json").exists()
     {
-        let scratch = Scratch(std::env::temp_dir().join(format!("langshape-scan-{}", std::process::id())));
+        let scratch =
+            Scratch(std::env::temp_dir().join(format!("langshape-scan-{}", std::process::id())));
         let c = Catalog::prepare(manifest, &BuildDir::new(&scratch.0))?;
         return Ok((c, Some(scratch)));
     }
@@ -154,7 +158,11 @@ pub fn print_status(s: &BuildStatus, dir: Option<&Path>) {
         println!(
             "{:<16} {:<16} {:>6} {:>6} {:>8} {:>9} {:>12}",
             st.stage,
-            if st.deps.is_empty() { "-".to_string() } else { st.deps.join(",") },
+            if st.deps.is_empty() {
+                "-".to_string()
+            } else {
+                st.deps.join(",")
+            },
             st.done,
             st.stale,
             st.missing,
@@ -180,7 +188,10 @@ pub fn generate_source(
 ) -> Result<usize, EngineError> {
     let names: Vec<&str> = match &categories {
         Some(c) => c.iter().map(String::as_str).collect(),
-        None => langshape_schema::CATEGORIES.iter().map(|c| c.name).collect(),
+        None => langshape_schema::CATEGORIES
+            .iter()
+            .map(|c| c.name)
+            .collect(),
     };
     for n in &names {
         if langshape_schema::category_by_name(n).is_none() {

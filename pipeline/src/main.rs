@@ -134,8 +134,9 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                 world_size,
                 quiet,
             };
-            let report = commands::build(&manifest, &out, &opts)
-                .with_context(|| format!("build of {} into {}", manifest.display(), out.display()))?;
+            let report = commands::build(&manifest, &out, &opts).with_context(|| {
+                format!("build of {} into {}", manifest.display(), out.display())
+            })?;
             println!(
                 "{:<16} {:>8} {:>8} {:>9} {:>12} {:>9}",
                 "stage", "run", "skipped", "objects", "quarantined", "seconds"
@@ -143,7 +144,12 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             for s in &report.stages {
                 println!(
                     "{:<16} {:>8} {:>8} {:>9} {:>12} {:>9.2}",
-                    s.stage, s.shards_run, s.shards_skipped, s.objects_done, s.quarantined, s.seconds
+                    s.stage,
+                    s.shards_run,
+                    s.shards_skipped,
+                    s.objects_done,
+                    s.quarantined,
+                    s.seconds
                 );
             }
             println!(
@@ -180,7 +186,9 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                 println!("{}", serde_json::to_string_pretty(&s)?);
             } else {
                 commands::print_status(&s, None);
-                println!("a build would run the shards counted as stale or missing and skip those done");
+                println!(
+                    "a build would run the shards counted as stale or missing and skip those done"
+                );
             }
             Ok(ExitCode::SUCCESS)
         }

@@ -273,7 +273,9 @@ impl Manifest {
             {
                 return Err(bad(
                     &format!("scale.{}", c.name),
-                    format!("must be [min, max] metres with 0 < min <= max <= 10, got [{lo}, {hi}]"),
+                    format!(
+                        "must be [min, max] metres with 0 < min <= max <= 10, got [{lo}, {hi}]"
+                    ),
                 ));
             }
         }
@@ -334,26 +336,38 @@ categories = ["mug", "knife"]
     #[test]
     fn unknown_key_is_named() {
         let text = OK.replace("shards = 2", "shards = 2\nshard_count = 3");
-        let e = Manifest::parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+        let e = Manifest::parse(Path::new("t.toml"), &text)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("shard_count"), "{e}");
         let text = format!("{OK}\n[render]\npoints_per_veiw = 3\n");
-        let e = Manifest::parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+        let e = Manifest::parse(Path::new("t.toml"), &text)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("points_per_veiw"), "{e}");
     }
 
     #[test]
     fn wrong_type_and_impossible_values_are_named() {
         let text = OK.replace("seed = 1", "seed = \"one\"");
-        let e = Manifest::parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+        let e = Manifest::parse(Path::new("t.toml"), &text)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("seed"), "{e}");
         let text = OK.replace("shards = 2", "shards = 0");
-        let e = Manifest::parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+        let e = Manifest::parse(Path::new("t.toml"), &text)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("build.shards"), "{e}");
         let text = OK.replace("\"knife\"", "\"knive\"");
-        let e = Manifest::parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+        let e = Manifest::parse(Path::new("t.toml"), &text)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("knive"), "{e}");
         let text = format!("{OK}\n[scale]\nmug = [0.2, 0.1]\n");
-        let e = Manifest::parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+        let e = Manifest::parse(Path::new("t.toml"), &text)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("scale.mug"), "{e}");
     }
 }

@@ -60,12 +60,12 @@ pub fn encode_parquet(
     metadata: &[(String, String)],
 ) -> Result<Vec<u8>, WriterError> {
     let props = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).map_err(|source| {
-            WriterError::Parquet {
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).map_err(
+            |source| WriterError::Parquet {
                 path: path_for_errors.to_path_buf(),
                 source,
-            }
-        })?))
+            },
+        )?))
         .set_max_row_group_row_count(Some(row_group_rows.max(1)))
         .set_key_value_metadata(Some(
             metadata
@@ -165,12 +165,11 @@ pub fn read_parquet_metadata(path: &Path) -> Result<Vec<(String, String)>, Write
         path: path.to_path_buf(),
         source,
     })?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|source| {
-        WriterError::Read {
+    let builder =
+        ParquetRecordBatchReaderBuilder::try_new(file).map_err(|source| WriterError::Read {
             path: path.to_path_buf(),
             source,
-        }
-    })?;
+        })?;
     Ok(builder
         .metadata()
         .file_metadata()
@@ -186,8 +185,8 @@ pub fn read_parquet_metadata(path: &Path) -> Result<Vec<(String, String)>, Write
 #[cfg(test)]
 mod tests {
     use super::*;
-    use langshape_schema::tables::{mesh_labels_from_batch, mesh_labels_to_batch};
     use langshape_schema::MeshLabelsRecord;
+    use langshape_schema::tables::{mesh_labels_from_batch, mesh_labels_to_batch};
 
     #[test]
     fn parquet_round_trip_is_deterministic_and_atomic() {

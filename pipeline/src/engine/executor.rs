@@ -236,7 +236,10 @@ fn run_shard(
             ),
             ("langshape.table".to_string(), spec.name.to_string()),
             ("langshape.stage".to_string(), step.name().to_string()),
-            ("langshape.shard".to_string(), shard_stem(shard.index, shard.count)),
+            (
+                "langshape.shard".to_string(),
+                shard_stem(shard.index, shard.count),
+            ),
             ("langshape.fingerprint".to_string(), fingerprint.to_string()),
         ];
         let written = write_parquet(&dir.root.join(&rel), batch, rg, &meta)?;
@@ -402,7 +405,11 @@ fn write_dataset_json(
         for shard in &plan.shards {
             let fp = &sp.fingerprints[shard.index as usize];
             if shard_state(dir, step.name(), shard, fp) != ShardState::Done {
-                missing.push(format!("{} {}", step.name(), shard_stem(shard.index, shard.count)));
+                missing.push(format!(
+                    "{} {}",
+                    step.name(),
+                    shard_stem(shard.index, shard.count)
+                ));
                 continue;
             }
             if let Some(m) = Marker::read(&dir.marker(step.name(), shard.index, shard.count)) {
@@ -410,7 +417,10 @@ fn write_dataset_json(
                 q += m.quarantined.len() as u64;
                 for spec in step.outputs().iter().filter(|t| t.public) {
                     if let Some(t) = m.tables.get(spec.name) {
-                        tables.entry(spec.name.to_string()).or_default().push(t.clone());
+                        tables
+                            .entry(spec.name.to_string())
+                            .or_default()
+                            .push(t.clone());
                     }
                 }
             }

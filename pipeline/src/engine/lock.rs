@@ -42,7 +42,11 @@ pub fn acquire(path: &Path) -> Result<BuildLock, EngineError> {
             let pid = pid.trim();
             return Err(EngineError::Locked {
                 lock: path.to_path_buf(),
-                pid: if pid.is_empty() { "unknown".into() } else { pid.to_string() },
+                pid: if pid.is_empty() {
+                    "unknown".into()
+                } else {
+                    pid.to_string()
+                },
             });
         }
         Err(std::fs::TryLockError::Error(e)) => return Err(EngineError::io(path, e)),

@@ -139,7 +139,9 @@ impl Step for Ingest {
             })
         });
         let batch = objects_to_batch(&rows).map_err(|source| EngineError::Table {
-            path: input.dir.table("ingest", false, input.shard.index, input.shard.count),
+            path: input
+                .dir
+                .table("ingest", false, input.shard.index, input.shard.count),
             source,
         })?;
         Ok(ShardResult {

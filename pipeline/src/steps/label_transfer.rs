@@ -4,7 +4,7 @@
 use langshape_geometry::frames::matrix_to_row_major;
 use langshape_geometry::{Mesh, Similarity};
 use langshape_schema::tables::{
-    MeshLabelsRecord, objects_from_batch, objects_to_batch, mesh_labels_to_batch,
+    MeshLabelsRecord, mesh_labels_to_batch, objects_from_batch, objects_to_batch,
 };
 use langshape_schema::{ObjectRecord, PartStats, category_by_name};
 use langshape_source::Annotation;
@@ -61,8 +61,12 @@ impl Step for LabelTransfer {
         Ok(ShardResult {
             tables: vec![
                 objects_to_batch(&objects).map_err(table_err(dir.table("objects", true, i, n)))?,
-                mesh_labels_to_batch(&labels)
-                    .map_err(table_err(dir.table("mesh_labels", true, i, n)))?,
+                mesh_labels_to_batch(&labels).map_err(table_err(dir.table(
+                    "mesh_labels",
+                    true,
+                    i,
+                    n,
+                )))?,
             ],
             objects_done: objects.len() as u64,
             quarantined,
@@ -99,9 +103,8 @@ fn transfer_one(
     let params = &input.manifest.label_transfer;
     let seed = input.manifest.build.seed;
     let (mesh, loaded) = load_scaled(input, NAME, rec)?;
-    let category = category_by_name(&rec.category).ok_or_else(|| {
-        quarantine(NAME, &rec.object_id, &rec.mesh_path, "unknown category")
-    })?;
+    let category = category_by_name(&rec.category)
+        .ok_or_else(|| quarantine(NAME, &rec.object_id, &rec.mesh_path, "unknown category"))?;
     let fail = |e: &dyn std::fmt::Display| quarantine(NAME, &rec.object_id, &rec.points_path, e);
     let (face_labels, rmse_m, fitness, object_from_annotation, point_labels) =
         match &loaded.annotation {

@@ -12,7 +12,11 @@ use crate::writer::read_parquet;
 
 /// The DAG, in dependency order.
 pub fn all() -> Vec<&'static dyn Step> {
-    vec![&ingest::Ingest, &label_transfer::LabelTransfer, &render::Render]
+    vec![
+        &ingest::Ingest,
+        &label_transfer::LabelTransfer,
+        &render::Render,
+    ]
 }
 
 /// Runs `f` on every item in parallel and returns successes and quarantines in input order,

@@ -74,7 +74,8 @@ impl Step for Render {
         });
         let objects_done = clouds.len() as u64;
         let rows: Vec<_> = clouds.into_iter().flatten().collect();
-        let batch = clouds_to_batch(&rows).map_err(table_err(input.dir.table("clouds", true, i, n)))?;
+        let batch =
+            clouds_to_batch(&rows).map_err(table_err(input.dir.table("clouds", true, i, n)))?;
         Ok(ShardResult {
             tables: vec![batch],
             objects_done,

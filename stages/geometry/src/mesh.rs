@@ -235,8 +235,11 @@ impl Mesh {
                 .vertices
                 .iter()
                 .map(|v| {
-                    let p = b_from_a
-                        .transform_point(&Point3::new(v[0] as f64, v[1] as f64, v[2] as f64));
+                    let p = b_from_a.transform_point(&Point3::new(
+                        v[0] as f64,
+                        v[1] as f64,
+                        v[2] as f64,
+                    ));
                     [p.x as f32, p.y as f32, p.z as f32]
                 })
                 .collect(),
@@ -274,7 +277,12 @@ mod tests {
 
     fn tetra() -> Mesh {
         Mesh::new(
-            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, 0.0, 1.0],
+            ],
             vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
         )
     }
@@ -292,7 +300,11 @@ mod tests {
         m.triangles.push([0, 1, 9]);
         assert!(matches!(
             m.validate(),
-            Err(MeshError::IndexOutOfRange { face: 4, vertex: 9, .. })
+            Err(MeshError::IndexOutOfRange {
+                face: 4,
+                vertex: 9,
+                ..
+            })
         ));
         assert_eq!(Mesh::default().validate(), Err(MeshError::NoVertices));
     }

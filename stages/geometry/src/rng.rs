@@ -133,8 +133,14 @@ mod tests {
             part: 36,
             index: 2,
         };
-        let a: Vec<u64> = (0..4).map(|_| 0).scan(k.rng(), |r, _| Some(r.next_u64())).collect();
-        let b: Vec<u64> = (0..4).map(|_| 0).scan(k.rng(), |r, _| Some(r.next_u64())).collect();
+        let a: Vec<u64> = (0..4)
+            .map(|_| 0)
+            .scan(k.rng(), |r, _| Some(r.next_u64()))
+            .collect();
+        let b: Vec<u64> = (0..4)
+            .map(|_| 0)
+            .scan(k.rng(), |r, _| Some(r.next_u64()))
+            .collect();
         assert_eq!(a, b);
         let k2 = SeedKey { index: 3, ..k };
         assert_ne!(k.seed(), k2.seed());

@@ -58,7 +58,10 @@ impl<'m> SurfaceSampler<'m> {
             return None;
         }
         let u = rng.f64() * self.total;
-        let k = self.cdf.partition_point(|&c| c <= u).min(self.faces.len() - 1);
+        let k = self
+            .cdf
+            .partition_point(|&c| c <= u)
+            .min(self.faces.len() - 1);
         let face = self.faces[k];
         let t = self.mesh.triangles[face as usize];
         let [a, b, c] = self.mesh.triangle_points(t);

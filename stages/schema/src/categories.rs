@@ -44,32 +44,159 @@ impl Category {
 
 /// The categories in synset order, as ShapeNet-part numbers its global labels.
 pub const CATEGORIES: [Category; 16] = [
-    Category { name: "airplane", shapenet_name: "Airplane", synset: "02691156", first_label: 0, parts: &["body", "wing", "tail", "engine"] },
-    Category { name: "bag", shapenet_name: "Bag", synset: "02773838", first_label: 4, parts: &["handle", "body"] },
-    Category { name: "cap", shapenet_name: "Cap", synset: "02954340", first_label: 6, parts: &["panel", "peak"] },
-    Category { name: "car", shapenet_name: "Car", synset: "02958343", first_label: 8, parts: &["roof", "hood", "wheel", "body"] },
-    Category { name: "chair", shapenet_name: "Chair", synset: "03001627", first_label: 12, parts: &["back", "seat", "leg", "arm"] },
-    Category { name: "earphone", shapenet_name: "Earphone", synset: "03261776", first_label: 16, parts: &["earphone", "headband", "microphone"] },
-    Category { name: "guitar", shapenet_name: "Guitar", synset: "03467517", first_label: 19, parts: &["head", "neck", "body"] },
-    Category { name: "knife", shapenet_name: "Knife", synset: "03624134", first_label: 22, parts: &["blade", "handle"] },
+    Category {
+        name: "airplane",
+        shapenet_name: "Airplane",
+        synset: "02691156",
+        first_label: 0,
+        parts: &["body", "wing", "tail", "engine"],
+    },
+    Category {
+        name: "bag",
+        shapenet_name: "Bag",
+        synset: "02773838",
+        first_label: 4,
+        parts: &["handle", "body"],
+    },
+    Category {
+        name: "cap",
+        shapenet_name: "Cap",
+        synset: "02954340",
+        first_label: 6,
+        parts: &["panel", "peak"],
+    },
+    Category {
+        name: "car",
+        shapenet_name: "Car",
+        synset: "02958343",
+        first_label: 8,
+        parts: &["roof", "hood", "wheel", "body"],
+    },
+    Category {
+        name: "chair",
+        shapenet_name: "Chair",
+        synset: "03001627",
+        first_label: 12,
+        parts: &["back", "seat", "leg", "arm"],
+    },
+    Category {
+        name: "earphone",
+        shapenet_name: "Earphone",
+        synset: "03261776",
+        first_label: 16,
+        parts: &["earphone", "headband", "microphone"],
+    },
+    Category {
+        name: "guitar",
+        shapenet_name: "Guitar",
+        synset: "03467517",
+        first_label: 19,
+        parts: &["head", "neck", "body"],
+    },
+    Category {
+        name: "knife",
+        shapenet_name: "Knife",
+        synset: "03624134",
+        first_label: 22,
+        parts: &["blade", "handle"],
+    },
     // ShapeNet-part's lamp labels are base, lampshade, canopy, tube; the canopy (the mount of
     // a hanging lamp) has no name of its own among the 35 and is called its base.
-    Category { name: "lamp", shapenet_name: "Lamp", synset: "03636649", first_label: 24, parts: &["base", "shade", "base", "tube"] },
-    Category { name: "laptop", shapenet_name: "Laptop", synset: "03642806", first_label: 28, parts: &["keyboard", "screen"] },
-    Category { name: "motorbike", shapenet_name: "Motorbike", synset: "03790512", first_label: 30, parts: &["tank", "seat", "wheel", "handle", "light", "body"] },
-    Category { name: "mug", shapenet_name: "Mug", synset: "03797390", first_label: 36, parts: &["handle", "body"] },
-    Category { name: "pistol", shapenet_name: "Pistol", synset: "03948459", first_label: 38, parts: &["barrel", "handle", "trigger"] },
-    Category { name: "rocket", shapenet_name: "Rocket", synset: "04099429", first_label: 41, parts: &["body", "fin", "nose"] },
-    Category { name: "skateboard", shapenet_name: "Skateboard", synset: "04225987", first_label: 44, parts: &["wheel", "deck", "bearing"] },
-    Category { name: "table", shapenet_name: "Table", synset: "04379243", first_label: 47, parts: &["top", "leg", "drawer"] },
+    Category {
+        name: "lamp",
+        shapenet_name: "Lamp",
+        synset: "03636649",
+        first_label: 24,
+        parts: &["base", "shade", "base", "tube"],
+    },
+    Category {
+        name: "laptop",
+        shapenet_name: "Laptop",
+        synset: "03642806",
+        first_label: 28,
+        parts: &["keyboard", "screen"],
+    },
+    Category {
+        name: "motorbike",
+        shapenet_name: "Motorbike",
+        synset: "03790512",
+        first_label: 30,
+        parts: &["tank", "seat", "wheel", "handle", "light", "body"],
+    },
+    Category {
+        name: "mug",
+        shapenet_name: "Mug",
+        synset: "03797390",
+        first_label: 36,
+        parts: &["handle", "body"],
+    },
+    Category {
+        name: "pistol",
+        shapenet_name: "Pistol",
+        synset: "03948459",
+        first_label: 38,
+        parts: &["barrel", "handle", "trigger"],
+    },
+    Category {
+        name: "rocket",
+        shapenet_name: "Rocket",
+        synset: "04099429",
+        first_label: 41,
+        parts: &["body", "fin", "nose"],
+    },
+    Category {
+        name: "skateboard",
+        shapenet_name: "Skateboard",
+        synset: "04225987",
+        first_label: 44,
+        parts: &["wheel", "deck", "bearing"],
+    },
+    Category {
+        name: "table",
+        shapenet_name: "Table",
+        synset: "04379243",
+        first_label: 47,
+        parts: &["top", "leg", "drawer"],
+    },
 ];
 
 /// The 35 part names used in language.
 pub const PART_NAMES: [&str; 35] = [
-    "body", "wing", "tail", "engine", "handle", "peak", "panel", "roof", "hood", "wheel", "back",
-    "seat", "leg", "arm", "earphone", "headband", "microphone", "head", "neck", "blade", "base",
-    "shade", "tube", "keyboard", "screen", "tank", "light", "barrel", "trigger", "fin", "nose",
-    "deck", "bearing", "top", "drawer",
+    "body",
+    "wing",
+    "tail",
+    "engine",
+    "handle",
+    "peak",
+    "panel",
+    "roof",
+    "hood",
+    "wheel",
+    "back",
+    "seat",
+    "leg",
+    "arm",
+    "earphone",
+    "headband",
+    "microphone",
+    "head",
+    "neck",
+    "blade",
+    "base",
+    "shade",
+    "tube",
+    "keyboard",
+    "screen",
+    "tank",
+    "light",
+    "barrel",
+    "trigger",
+    "fin",
+    "nose",
+    "deck",
+    "bearing",
+    "top",
+    "drawer",
 ];
 
 pub fn category_by_name(name: &str) -> Option<&'static Category> {
@@ -102,7 +229,10 @@ mod tests {
             }
         }
         assert_eq!(next, 50);
-        let mut used: Vec<&str> = CATEGORIES.iter().flat_map(|c| c.parts.iter().copied()).collect();
+        let mut used: Vec<&str> = CATEGORIES
+            .iter()
+            .flat_map(|c| c.parts.iter().copied())
+            .collect();
         used.sort_unstable();
         used.dedup();
         assert_eq!(used.len(), 35);

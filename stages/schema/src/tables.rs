@@ -173,14 +173,22 @@ fn offsets<T>(rows: &[&[T]]) -> OffsetBuffer<i32> {
 }
 
 fn list_of_points(rows: &[&[[f32; 3]]]) -> ListArray {
-    let values: Vec<f32> = rows.iter().flat_map(|r| r.iter().flatten().copied()).collect();
+    let values: Vec<f32> = rows
+        .iter()
+        .flat_map(|r| r.iter().flatten().copied())
+        .collect();
     let inner = FixedSizeListArray::new(
         item(DataType::Float32),
         3,
         Arc::new(Float32Array::from(values)),
         None,
     );
-    ListArray::new(item(fsl(DataType::Float32, 3)), offsets(rows), Arc::new(inner), None)
+    ListArray::new(
+        item(fsl(DataType::Float32, 3)),
+        offsets(rows),
+        Arc::new(inner),
+        None,
+    )
 }
 
 fn list_u8(rows: &[&[u8]]) -> ListArray {
@@ -241,8 +249,10 @@ pub fn objects_to_batch(rows: &[ObjectRecord]) -> Result<RecordBatch, TableError
     );
     let bbox_min: Vec<Option<[f64; 3]>> = rows.iter().map(|r| Some(r.bbox_min_m)).collect();
     let bbox_max: Vec<Option<[f64; 3]>> = rows.iter().map(|r| Some(r.bbox_max_m)).collect();
-    let o_from_a: Vec<Option<[f64; 16]>> =
-        rows.iter().map(|r| Some(r.object_from_annotation)).collect();
+    let o_from_a: Vec<Option<[f64; 16]>> = rows
+        .iter()
+        .map(|r| Some(r.object_from_annotation))
+        .collect();
     let columns: Vec<ArrayRef> = vec![
         strings(rows.iter().map(|r| r.object_id.as_str())),
         strings(rows.iter().map(|r| r.synset.as_str())),
@@ -264,7 +274,9 @@ pub fn objects_to_batch(rows: &[ObjectRecord]) -> Result<RecordBatch, TableError
         f64s(|r| r.icp_rmse_m),
         f64s(|r| r.icp_fitness),
         Arc::new(fsl_f64(&o_from_a)),
-        Arc::new(Float64Array::from_iter(rows.iter().map(|r| r.label_agreement))),
+        Arc::new(Float64Array::from_iter(
+            rows.iter().map(|r| r.label_agreement),
+        )),
     ];
     Ok(RecordBatch::try_new(objects_schema(), columns)?)
 }
@@ -296,7 +308,10 @@ pub fn clouds_to_batch(rows: &[CloudRecord]) -> Result<RecordBatch, TableError> 
     let faces: Vec<&[u32]> = rows.iter().map(|r| r.face_index.as_slice()).collect();
     let wfo: Vec<Option<[f64; 16]>> = rows.iter().map(|r| r.world_from_object).collect();
     let wfc: Vec<Option<[f64; 16]>> = rows.iter().map(|r| r.world_from_camera).collect();
-    let intr: Vec<Intrinsics> = rows.iter().map(|r| r.intrinsics.unwrap_or_default()).collect();
+    let intr: Vec<Intrinsics> = rows
+        .iter()
+        .map(|r| r.intrinsics.unwrap_or_default())
+        .collect();
     let intr_valid: Vec<bool> = rows.iter().map(|r| r.intrinsics.is_some()).collect();
     let intrinsics = StructArray::new(
         intrinsics_fields(),
@@ -323,7 +338,9 @@ pub fn clouds_to_batch(rows: &[CloudRecord]) -> Result<RecordBatch, TableError> 
         Arc::new(list_of_points(&normals)),
         Arc::new(list_u8(&labels)),
         Arc::new(list_u32(&faces)),
-        Arc::new(UInt32Array::from_iter_values(rows.iter().map(|r| r.hit_count))),
+        Arc::new(UInt32Array::from_iter_values(
+            rows.iter().map(|r| r.hit_count),
+        )),
         Arc::new(fsl_f64(&wfo)),
         Arc::new(fsl_f64(&wfc)),
         Arc::new(intrinsics),
