@@ -5,13 +5,14 @@
 //!
 //! The ICP is trimmed similarity ICP (Umeyama). Annotation points are matched to the closest
 //! point on the mesh (the face of the nearest of `mesh_samples` surface samples, then the exact
-//! closest point on that face, which removes the sampling grain). While searching (coarse,
-//! refine) it is also symmetric: mesh samples are matched back to their nearest annotation
-//! point, because with a free scale one-way ICP from a poor start can lower its error by
-//! shrinking the points onto a part of the mesh, which a symmetric error does not reward. The
-//! ranking score is symmetric for the same reason; the polish is one-way (see there). Both k-d
-//! trees are built once per object (mesh samples in the object frame, annotation points in
-//! their own frame) and queried through the current transform.
+//! closest point on that face, which removes the sampling grain). The coarse stage, which
+//! starts far from the optimum, is also symmetric: mesh samples are matched back to their
+//! nearest annotation point, because with a free scale one-way ICP from a poor start can lower
+//! its error by shrinking the points onto a part of the mesh, which a symmetric error does not
+//! reward. The score that ranks hypotheses is symmetric for the same reason; refinement and
+//! polish are one-way (see there). Both k-d trees are built once per object (mesh samples in
+//! the object frame, annotation points in their own frame) and queried through the current
+//! transform.
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use langshape_geometry::{Aabb3, Mesh, SeedKey, Similarity, SurfaceSampler};
@@ -28,7 +29,7 @@ use crate::params::TransferParams;
 pub const STAGE: &str = "label_transfer";
 /// `SeedKey::index` of the mesh-surface samples used as the ICP target.
 const STREAM_MESH_SAMPLES: u64 = 0;
-/// `SeedKey::index` of the annotation subsample used by the coarse ICP.
+/// `SeedKey::index` of the annotation shuffle whose prefixes are the coarse and refine subsets.
 const STREAM_COARSE_SUBSAMPLE: u64 = 1;
 /// Robust scores truncate squared distances at this many inlier distances, so a few far points
 /// (or a mesh interior that the annotation never covered) cannot decide between candidates.
@@ -59,18 +60,22 @@ pub struct Alignment {
     pub candidate: usize,
     /// Iterations of the winner's refinement plus its polish (coarse iterations not counted).
     pub iterations: usize,
-    /// The symmetric, truncated RMSE that ranked the hypotheses, metres.
+    /// The symmetric, truncated RMSE (the ranking score) of the returned pose, metres.
     pub score_rmse_m: f64,
     /// Score (before the polish) of the best refined hypothesis that is a different pose from
-    /// the winner; close to
-    /// `score_rmse_m` means a near-symmetric, ambiguous object. `None` when all agreed.
+    /// the winner; close to `score_rmse_m` means a near-symmetric, ambiguous object. `None`
+    /// when every refined hypothesis converged to the winner's pose.
     pub runner_up_score_rmse_m: Option<f64>,
 }
 
 impl Alignment {
     /// Quality gate: fails with [`TransferError::PoorAlignment`] when RMSE / `bbox_diagonal_m`
     /// exceeds `max_rmse_ratio` or fitness is below `min_fitness`, so the caller can quarantine.
-    pub fn check(&self, params: &TransferParams, bbox_diagonal_m: f64) -> Result<(), TransferError> {
+    pub fn check(
+        &self,
+        params: &TransferParams,
+        bbox_diagonal_m: f64,
+    ) -> Result<(), TransferError> {
         let max_rmse_m = params.max_rmse_ratio * bbox_diagonal_m;
         let ok = self.rmse_m.is_finite()
             && self.rmse_m <= max_rmse_m
@@ -101,13 +106,31 @@ impl Alignment {
     }
 }
 
-type Tree = ImmutableKdTree<f32, 3>;
+pub(crate) type Tree = ImmutableKdTree<f32, 3>;
 
-fn build_tree(what: &'static str, points: &[[f32; 3]]) -> Result<Tree, TransferError> {
-    Tree::new_from_slice(points).map_err(|e| TransferError::KdTree {
-        what,
-        reason: e.to_string(),
-    })
+// Nearest-neighbour queries made by this thread's alignments (tests measure cost with it,
+// independent of machine load).
+#[cfg(test)]
+thread_local! {
+    pub(crate) static QUERIES: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+#[inline]
+fn count_query() {
+    #[cfg(test)]
+    QUERIES.with(|q| q.set(q.get() + 1));
+}
+
+/// Builds a k-d tree serially: the pipeline parallelises across objects, and kiddo would
+/// otherwise switch to rayon for large inputs.
+pub(crate) fn build_tree(what: &'static str, points: &[[f32; 3]]) -> Result<Tree, TransferError> {
+    Tree::builder()
+        .with_serial_construction()
+        .build_from_slice(points)
+        .map_err(|e| TransferError::KdTree {
+            what,
+            reason: e.to_string(),
+        })
 }
 
 #[inline]
@@ -194,6 +217,7 @@ impl Problem<'_> {
     /// Closest point on the mesh surface near `p` (object frame), and its squared distance.
     #[inline]
     fn closest_on_mesh(&self, p: &Vector3<f64>, approx: bool) -> (Vector3<f64>, f64) {
+        count_query();
         let q = to_f32(p);
         let query = self.mesh_tree.query(&q);
         let k = if approx {
@@ -231,6 +255,7 @@ impl Problem<'_> {
             f.push(a, q, d2);
         }
         for m in &self.mesh_samples[..sched.rev.min(self.mesh_samples.len())] {
+            count_query();
             let pa = to_f32(&sim.apply_inverse(m));
             let query = self.points_tree.query(&pa);
             let k = if sched.approx {
@@ -362,7 +387,6 @@ pub fn align(
     };
 
     // ICP target: area-weighted surface samples with their faces.
-let __t0=std::time::Instant::now();
     let sampler = SurfaceSampler::new(mesh);
     if sampler.is_empty() {
         return Err(TransferError::Degenerate {
@@ -394,9 +418,9 @@ let __t0=std::time::Instant::now();
         cap2: (SCORE_CAP_INLIERS * inlier_m).powi(2),
         outlier_factor: params.outlier_factor,
         refine_scale: params.refine_scale,
+        tol_m: params.convergence_tolerance * diag_m,
     };
 
-let __t1=std::time::Instant::now();
     let n = problem.points.len();
     let all: Vec<u32> = (0..n as u32).collect();
     // One seeded shuffle; the coarse and refine subsets are its prefixes (uniform subsets).
@@ -404,13 +428,18 @@ let __t1=std::time::Instant::now();
     key(STREAM_COARSE_SUBSAMPLE).rng().shuffle(&mut shuffled);
     let coarse_idx = &shuffled[..params.coarse_points.min(n)];
     let refine_idx = &shuffled[..params.refine_points.min(n)];
-
-    let mut f = Pairs::default();
-    let mut r = Pairs::default();
-    let tol_m = params.convergence_tolerance * diag_m;
+    let mut buffers = Buffers::default();
+    let b = &mut buffers;
 
     // Coarse: every candidate, initial scale from the diagonals (rotation-invariant), centres
     // matched.
+    let coarse_sched = |iterations| Schedule {
+        fwd: coarse_idx,
+        rev: coarse_idx.len(),
+        iterations,
+        approx: true,
+    };
+    let first = coarse_sched(params.coarse_iterations.min(COARSE_PRUNE_AFTER));
     let s0 = diag_m / points_bbox.diagonal();
     let c_mesh = Vector3::from(mesh_bbox.center());
     let c_pts = Vector3::from(points_bbox.center());
@@ -423,33 +452,27 @@ let __t1=std::time::Instant::now();
                 r: *rot,
                 t: c_mesh - rot * c_pts * s0,
             };
-            let run = problem.icp(
-                init,
-                coarse_idx,
-                coarse_idx.len(),
-                params.coarse_iterations.min(COARSE_PRUNE_AFTER),
-                tol_m,
-                &mut f,
-                &mut r,
-            );
-            (ci, run)
+            (ci, problem.icp(init, &first, b))
         })
         .collect();
     // Successive halving: after a couple of iterations the hopeless candidates are obvious;
     // only the best few get the rest of the coarse iterations.
-    coarse.sort_by(|a, b| a.1.score_m.total_cmp(&b.1.score_m).then(a.0.cmp(&b.0)));
+    let by_score = |a: &(usize, Run), c: &(usize, Run)| {
+        a.1.score_m.total_cmp(&c.1.score_m).then(a.0.cmp(&c.0))
+    };
+    coarse.sort_by(by_score);
     coarse.truncate(COARSE_SURVIVORS.max(params.refine_candidates));
-    let rest = params.coarse_iterations.saturating_sub(COARSE_PRUNE_AFTER);
-    if rest > 0 {
+    let rest = coarse_sched(params.coarse_iterations.saturating_sub(COARSE_PRUNE_AFTER));
+    if rest.iterations > 0 {
         for (_, run) in &mut coarse {
-            let more = problem.icp(run.sim, coarse_idx, coarse_idx.len(), rest, tol_m, &mut f, &mut r);
+            let more = problem.icp(run.sim, &rest, b);
             *run = Run {
                 iterations: run.iterations + more.iterations,
                 ..more
             };
         }
+        coarse.sort_by(by_score);
     }
-    coarse.sort_by(|a, b| a.1.score_m.total_cmp(&b.1.score_m).then(a.0.cmp(&b.0)));
 
     // Keep the best few *distinct* poses: on near-symmetric objects several candidates fall
     // into the same basin, and refining duplicates would crowd out the real alternatives.
@@ -469,8 +492,24 @@ let __t1=std::time::Instant::now();
         }
     }
 
-let __t2=std::time::Instant::now();
-    // Refine each on a subsample, rank them on all points.
+    // Refine each on a subsample (one-way, exact queries), rank them on all points with the
+    // symmetric score. One-way because near a basin's optimum the reverse pairs (mesh sample to
+    // the nearest of the discrete, noisy annotation points) bias the pose: measured 0.2-0.4 mm
+    // on the test objects against below 0.15 mm one-way, whose closest-point-on-face targets
+    // are unbiased; and it needs fewer iterations. A wrong candidate that shrinks meanwhile
+    // still loses the ranking, whose reverse half it fails.
+    let refine = Schedule {
+        fwd: refine_idx,
+        rev: 0,
+        iterations: params.max_iterations,
+        approx: false,
+    };
+    let rank = Schedule {
+        fwd: &all,
+        rev: params.reverse_samples,
+        iterations: 1,
+        approx: false,
+    };
     struct Refined {
         candidate: usize,
         sim: Sim,
@@ -480,17 +519,8 @@ let __t2=std::time::Instant::now();
     }
     let mut refined: Vec<Refined> = Vec::with_capacity(picked.len());
     for (candidate, run) in picked {
-        let fine = problem.icp(
-            run.sim,
-            refine_idx,
-            refine_idx.len(),
-            params.max_iterations,
-            tol_m,
-            &mut f,
-            &mut r,
-        );
-        let (_, fitness, score_m) =
-            problem.evaluate(&fine.sim, &all, params.reverse_samples, &mut f, &mut r);
+        let fine = problem.icp(run.sim, &refine, b);
+        let (_, fitness, score_m) = problem.evaluate(&fine.sim, &rank, b);
         if !score_m.is_finite() {
             return Err(TransferError::Diverged { candidate });
         }
@@ -511,11 +541,11 @@ let __t2=std::time::Instant::now();
     let winner = refined
         .iter()
         .filter(|x| x.score_m <= band)
-        .min_by(|a, b| {
-            b.fitness
+        .min_by(|a, c| {
+            c.fitness
                 .total_cmp(&a.fitness)
-                .then(a.score_m.total_cmp(&b.score_m))
-                .then(a.candidate.cmp(&b.candidate))
+                .then(a.score_m.total_cmp(&c.score_m))
+                .then(a.candidate.cmp(&c.candidate))
         })
         .ok_or(TransferError::Diverged { candidate: 0 })?;
     let runner_up = refined
@@ -524,35 +554,22 @@ let __t2=std::time::Instant::now();
         .map(|x| x.score_m)
         .min_by(f64::total_cmp);
 
-    if std::env::var_os("LT_DEBUG").is_some() {
-        eprintln!("DEBUG refined {} iters {:?} coarse_best {}", refined.len(), refined.iter().map(|x| (x.candidate, x.iterations, x.score_m)).collect::<Vec<_>>(), keep_below / COARSE_KEEP_RATIO);
-    }
-let __t3=std::time::Instant::now();
-    // Polish the winner on all points, one-way. The reverse pairs (mesh sample to the nearest
-    // of the discrete, noisy annotation points) held the free scale while far from the
-    // optimum, but near it they bias the pose: measured 0.2-0.4 mm on the test objects against
-    // below 0.12 mm one-way, whose closest-point-on-face targets are unbiased.
-    let polished = problem.icp(
-        winner.sim,
-        &all,
-        0,
-        params.max_iterations,
-        tol_m,
-        &mut f,
-        &mut r,
-    );
-    let (rmse_m, fitness, score_m) =
-        problem.evaluate(&polished.sim, &all, params.reverse_samples, &mut f, &mut r);
+    // Polish the winner on all points, one-way (without it the subsample left 2.8 mm on one
+    // test mug).
+    let polish = Schedule {
+        fwd: &all,
+        rev: 0,
+        iterations: params.max_iterations,
+        approx: false,
+    };
+    let polished = problem.icp(winner.sim, &polish, b);
+    let (rmse_m, fitness, score_m) = problem.evaluate(&polished.sim, &rank, b);
     if !(rmse_m.is_finite() && score_m.is_finite()) {
         return Err(TransferError::Diverged {
             candidate: winner.candidate,
         });
     }
 
-    if std::env::var_os("LT_DEBUG").is_some() {
-        eprintln!("DEBUG polish iters {}", polished.iterations);
-    }
-if std::env::var_os("LT_DEBUG").is_some() { let __t4=std::time::Instant::now(); eprintln!("PHASES setup {:?} coarse {:?} refine {:?} polish {:?}", __t1-__t0, __t2-__t1, __t3-__t2, __t4-__t3); }
     Ok(Alignment {
         object_from_annotation: polished.sim.to_similarity(),
         rmse_m,

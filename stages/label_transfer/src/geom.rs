@@ -115,7 +115,7 @@ pub(crate) fn umeyama(
     c: &Covariance,
     fixed_scale: Option<f64>,
 ) -> Option<Sim> {
-    if !(c.var_src > 0.0) || !c.cov.iter().all(|v| v.is_finite()) {
+    if !c.var_src.is_finite() || c.var_src <= 0.0 || !c.cov.iter().all(|v| v.is_finite()) {
         return None;
     }
     let svd = c.cov.svd(true, true);
@@ -249,10 +249,7 @@ pub(crate) fn points_bbox(what: &'static str, points: &[[f64; 3]]) -> Result<Aab
     if points.is_empty() {
         return Err(TransferError::Empty { what });
     }
-    if let Some(index) = points
-        .iter()
-        .position(|p| !p.iter().all(|c| c.is_finite()))
-    {
+    if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
         return Err(TransferError::NonFinite { what, index });
     }
     Ok(Aabb3::from_points(points.iter().copied()))
@@ -263,7 +260,8 @@ pub(crate) fn points_bbox(what: &'static str, points: &[[f64; 3]]) -> Result<Aab
 pub(crate) fn check_extent(what: &'static str, b: &Aabb3) -> Result<(), TransferError> {
     let e = b.extents();
     let diag = b.diagonal();
-    let flat = e.iter().filter(|&&x| !(x > 1e-9 * diag)).count();
+    // Inputs are finite here (checked by the caller), so `<=` also covers a zero diagonal.
+    let flat = e.iter().filter(|&&x| x <= 1e-9 * diag).count();
     if !(diag.is_finite() && diag > 0.0) || flat >= 2 {
         return Err(TransferError::Degenerate { what, extents: e });
     }
@@ -292,7 +290,13 @@ mod tests {
     #[test]
     fn closest_point_matches_brute_force() {
         let mut rng = Rng::from_u64(11);
-        let mut v = || Vector3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+        let mut v = || {
+            Vector3::new(
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+            )
+        };
         for _ in 0..200 {
             let (a, b, c, p) = (v(), v(), v(), v());
             let q = closest_point_on_triangle(&p, &a, &b, &c).unwrap();

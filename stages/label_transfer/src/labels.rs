@@ -11,22 +11,35 @@
 //! the threshold and nothing changes; only a part smaller than a tenth of a component it is
 //! seamlessly joined to could be absorbed, which the parameter controls.
 //!
+//! Contact zones: where two parts touch with coincident or nearly coincident surfaces (a roof
+//! lying on a car body, a drawer flush under a table top), the annotation points of both parts
+//! are equally near, so a large share of a component can vote for its neighbour and the
+//! majority rule above cannot act. Such a foreign vote is *explained* when a different
+//! component whose own majority is the voted label lies within a short distance (a small
+//! multiple of the annotation-point spacing) of the face; the face then takes its own
+//! component's majority. A genuine second part inside one component (real ShapeNet meshes
+//! have those) is untouched unless another component of its label touches it there.
+//!
 //! Components are connected across manifold edges (shared by exactly two faces) after welding
 //! vertices by exact position: welding because OBJ loaders split vertices at UV and normal
 //! seams, which would otherwise cut every part into fragments; manifold edges only because two
 //! closed parts that share an edge line (coincident corners) put four faces on that edge, and
 //! must stay two components.
 
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use langshape_geometry::{Mesh, SeedKey};
+use kiddo::SquaredEuclidean;
+use langshape_geometry::{Mesh, SeedKey, SurfaceSampler};
 
-use crate::align::STAGE;
+use crate::align::{STAGE, Tree, build_tree};
 use crate::error::TransferError;
 use crate::geom::{points_bbox, vertex};
 use crate::params::TransferParams;
 
 /// `SeedKey::index` of the per-face voting points.
 const STREAM_VOTES: u64 = 2;
+/// `SeedKey::index` of the surface samples of the contact cleanup.
+const STREAM_CONTACT: u64 = 3;
+/// Surface samples per annotation point for the contact cleanup's proximity trees.
+const CONTACT_SAMPLES_PER_POINT: usize = 8;
 
 /// Labels of every face of a mesh.
 #[derive(Debug, Clone, PartialEq)]
@@ -68,12 +81,7 @@ pub fn transfer_face_labels(
         .iter()
         .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
         .collect();
-    let tree = ImmutableKdTree::<f32, 3>::new_from_slice(&points_f32).map_err(|e| {
-        TransferError::KdTree {
-            what: "aligned annotation points",
-            reason: e.to_string(),
-        }
-    })?;
+    let tree = build_tree("aligned annotation points", &points_f32)?;
     let mut rng = SeedKey {
         build_seed,
         stage: STAGE,
@@ -116,28 +124,49 @@ pub fn transfer_face_labels(
         // Most votes; ties go to the label with the nearest voter, then the smaller label.
         let winner = votes
             .iter()
-            .min_by(|x, y| {
-                y.1.cmp(&x.1)
-                    .then(x.2.total_cmp(&y.2))
-                    .then(x.0.cmp(&y.0))
-            })
+            .min_by(|x, y| y.1.cmp(&x.1).then(x.2.total_cmp(&y.2)).then(x.0.cmp(&y.0)))
             .map_or(0, |v| v.0);
         labels.push(winner);
     }
 
     let areas = mesh.triangle_areas();
     let (component, components) = face_components(mesh);
-    let (relabelled_faces, relabelled_area) = if params.component_cleanup {
-        component_majority(
+    let mut relabelled = (0usize, 0.0f64);
+    if params.contact_cleanup && params.contact_radius_spacings > 0.0 {
+        let total: f64 = areas.iter().sum();
+        let spacing_m = (total / aligned_points_in_object.len().max(1) as f64).sqrt();
+        let c = contact_cleanup(
+            mesh,
+            &mut labels,
+            &areas,
+            &component,
+            components,
+            params.contact_radius_spacings * spacing_m,
+            CONTACT_SAMPLES_PER_POINT * aligned_points_in_object.len(),
+            &mut SeedKey {
+                build_seed,
+                stage: STAGE,
+                object_id,
+                part: -1,
+                index: STREAM_CONTACT,
+            }
+            .rng(),
+        )?;
+        relabelled.0 += c.0;
+        relabelled.1 += c.1;
+    }
+    if params.component_cleanup {
+        let c = component_majority(
             &mut labels,
             &areas,
             &component,
             components,
             params.component_majority,
-        )
-    } else {
-        (0, 0.0)
-    };
+        );
+        relabelled.0 += c.0;
+        relabelled.1 += c.1;
+    }
+    let (relabelled_faces, relabelled_area) = relabelled;
 
     Ok(FaceLabels {
         per_label_area: per_label_area(&labels, &areas),
@@ -227,6 +256,111 @@ pub(crate) fn face_components(mesh: &Mesh) -> (Vec<u32>, usize) {
     (out, count as usize)
 }
 
+/// Area-weighted majority label of every component (`None` for a component without area).
+fn component_majorities(
+    labels: &[u8],
+    areas: &[f64],
+    component: &[u32],
+    components: usize,
+) -> Vec<Option<u8>> {
+    // (label, area) per component; components hold few labels, so a short list beats a map.
+    let mut per: Vec<Vec<(u8, f64)>> = vec![Vec::new(); components];
+    for ((&l, &a), &c) in labels.iter().zip(areas).zip(component) {
+        let list = &mut per[c as usize];
+        match list.iter_mut().find(|x| x.0 == l) {
+            Some(x) => x.1 += a,
+            None => list.push((l, a)),
+        }
+    }
+    per.iter()
+        .map(|list| {
+            list.iter()
+                .filter(|x| x.1 > 0.0)
+                .min_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)))
+                .map(|x| x.0)
+        })
+        .collect()
+}
+
+/// The contact-zone rule of the module docs. Returns (faces changed, area changed).
+#[allow(clippy::too_many_arguments)]
+fn contact_cleanup(
+    mesh: &Mesh,
+    labels: &mut [u8],
+    areas: &[f64],
+    component: &[u32],
+    components: usize,
+    radius_m: f64,
+    samples: usize,
+    rng: &mut langshape_geometry::Rng,
+) -> Result<(usize, f64), TransferError> {
+    if components < 2 {
+        return Ok((0, 0.0));
+    }
+    let majority = component_majorities(labels, areas, component, components);
+    // One proximity tree per label, over surface samples of the components whose majority it
+    // is: a face's foreign vote L is explained when the L-tree has a sample within the radius.
+    let sampler = SurfaceSampler::new(mesh);
+    let mut by_label: Vec<(u8, Vec<[f32; 3]>)> = Vec::new();
+    for _ in 0..samples {
+        let Some(s) = sampler.sample(rng) else { break };
+        let Some(l) = majority[component[s.face as usize] as usize] else {
+            continue;
+        };
+        let p = [s.point.x as f32, s.point.y as f32, s.point.z as f32];
+        match by_label.iter_mut().find(|x| x.0 == l) {
+            Some(x) => x.1.push(p),
+            None => by_label.push((l, vec![p])),
+        }
+    }
+    if by_label.len() < 2 {
+        return Ok((0, 0.0));
+    }
+    let mut trees: Vec<(u8, Tree)> = Vec::with_capacity(by_label.len());
+    for (l, pts) in &by_label {
+        trees.push((*l, build_tree("contact samples", pts)?));
+    }
+    let r2 = (radius_m * radius_m) as f32;
+    let original = labels.to_vec();
+    let mut changed = (0usize, 0.0f64);
+    for (f, t) in mesh.triangles.iter().enumerate() {
+        let Some(own) = majority[component[f] as usize] else {
+            continue;
+        };
+        let voted = original[f];
+        if voted == own {
+            continue;
+        }
+        let Some((_, tree)) = trees.iter().find(|x| x.0 == voted) else {
+            continue;
+        };
+        // The nearest of the face's centroid and corners pulled slightly inwards (a corner
+        // itself may be shared with the neighbour along a seam and prove nothing more).
+        let (a, b, c) = (vertex(mesh, t[0]), vertex(mesh, t[1]), vertex(mesh, t[2]));
+        let centroid = (a + b + c) / 3.0;
+        let near = [
+            centroid,
+            centroid + (a - centroid) * 0.8,
+            centroid + (b - centroid) * 0.8,
+            centroid + (c - centroid) * 0.8,
+        ]
+        .iter()
+        .any(|p| {
+            tree.query(&[p.x as f32, p.y as f32, p.z as f32])
+                .nearest_one::<SquaredEuclidean<f32>>()
+                .execute()
+                .distance
+                <= r2
+        });
+        if near {
+            labels[f] = own;
+            changed.0 += 1;
+            changed.1 += areas[f];
+        }
+    }
+    Ok(changed)
+}
+
 /// Gives each component whose largest label covers at least `threshold` of its area that
 /// label everywhere. Returns (faces changed, area changed).
 pub(crate) fn component_majority(
@@ -265,7 +399,7 @@ pub(crate) fn component_majority(
                 None => label_area.push((l, a)),
             }
         }
-        if label_area.len() < 2 || !(total > 0.0) {
+        if label_area.len() < 2 || total <= 0.0 {
             continue;
         }
         let Some(&(major, major_area)) = label_area

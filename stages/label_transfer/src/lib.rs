@@ -2,9 +2,10 @@
 //!
 //! ShapeNet-part points are not in the mesh's frame (axes permuted, unit-sphere normalisation,
 //! noise), so [`align`] first finds `object_from_annotation` (a similarity) by trying the 24
-//! axis permutations and running a symmetric, trimmed similarity ICP; [`transfer_face_labels`]
-//! then labels every face by nearest-neighbour voting, and [`align_and_transfer`] does both with
-//! the quality gate in between. Everything is single-threaded (the pipeline parallelises across
+//! axis permutations and running a trimmed similarity ICP (symmetric while searching);
+//! [`transfer_face_labels`] then labels every face by nearest-neighbour voting with a
+//! connected-component cleanup, and [`align_and_transfer`] does both with the quality gate in
+//! between. Everything is single-threaded (the pipeline parallelises across
 //! objects) and seeded from `SeedKey` streams of stage `"label_transfer"`.
 
 mod align;

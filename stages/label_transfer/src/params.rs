@@ -18,9 +18,8 @@ pub struct TransferParams {
     pub coarse_points: usize,
     /// How many distinct coarse candidates are refined to convergence.
     pub refine_candidates: usize,
-    /// Annotation points (and as many mesh samples) per iteration when refining the candidates;
-    /// only the winner is then polished on all points, which is what keeps an object under
-    /// 0.1 s.
+    /// Annotation points per iteration when refining the candidates; only the winner is then
+    /// polished on all points, which is what keeps an object under 0.1 s.
     pub refine_points: usize,
     /// Iteration cap of each refining ICP and of the final polish on all points.
     pub max_iterations: usize,
@@ -49,6 +48,12 @@ pub struct TransferParams {
     /// Area fraction of one label within a connected component at or above which the whole
     /// component takes that label (only used with `component_cleanup`).
     pub component_majority: f64,
+    /// Whether faces whose vote is explained by a touching part are given their own
+    /// component's label (see `labels` module docs: contact zones).
+    pub contact_cleanup: bool,
+    /// Distance, in annotation-point spacings (sqrt(mesh area / points)), within which another
+    /// component's surface explains a face's foreign vote.
+    pub contact_radius_spacings: f64,
 }
 
 impl Default for TransferParams {
@@ -70,6 +75,8 @@ impl Default for TransferParams {
             samples_per_face: 4,
             component_cleanup: true,
             component_majority: 0.9,
+            contact_cleanup: true,
+            contact_radius_spacings: 1.5,
         }
     }
 }
@@ -127,6 +134,11 @@ impl TransferParams {
         // Below one half a "majority" could be a minority; the cleanup would then be arbitrary.
         if !(self.component_majority > 0.5 && self.component_majority <= 1.0) {
             return Err(bad("component_majority", "must be in (0.5, 1]"));
+        }
+        if !(self.contact_radius_spacings.is_finite()
+            && (0.0..=10.0).contains(&self.contact_radius_spacings))
+        {
+            return Err(bad("contact_radius_spacings", "must be in [0, 10]"));
         }
         Ok(())
     }

@@ -91,7 +91,8 @@ pub fn cylinder_mesh(
         let z = height * i as f64 / rings as f64;
         for j in 0..segments {
             let th = std::f64::consts::TAU * j as f64 / segments as f64;
-            m.vertices.push(world(radius * th.cos(), radius * th.sin(), z));
+            m.vertices
+                .push(world(radius * th.cos(), radius * th.sin(), z));
         }
     }
     let id = |i: usize, j: usize| (i * segments + j % segments) as u32;
@@ -119,16 +120,28 @@ pub fn l_handle(n: usize) -> Labelled {
     let mut o = Labelled::new();
     o.add(box_mesh([0.0, 0.0, 0.0], [0.20, 0.06, 0.05], n), 0);
     o.add(box_mesh([0.0, 0.0, 0.05], [0.06, 0.06, 0.18], n), 1);
-    o.add(cylinder_mesh([0.13, 0.06, 0.025], 1, 0.015, 0.04, 8 * n, n), 2);
+    o.add(
+        cylinder_mesh([0.13, 0.06, 0.025], 1, 0.015, 0.04, 8 * n, n),
+        2,
+    );
     o
 }
 
 /// A mug: cylinder body (36) and a C-shaped handle of three boxes (37) that enters the body.
 pub fn mug(n: usize) -> Labelled {
     let mut o = Labelled::new();
-    o.add(cylinder_mesh([0.0, 0.0, 0.0], 2, 0.04, 0.10, 12 * n, 2 * n), 36);
-    o.add(box_mesh([0.036, -0.008, 0.065], [0.065, 0.008, 0.08], n), 37);
-    o.add(box_mesh([0.036, -0.008, 0.025], [0.065, 0.008, 0.04], n), 37);
+    o.add(
+        cylinder_mesh([0.0, 0.0, 0.0], 2, 0.04, 0.10, 12 * n, 2 * n),
+        36,
+    );
+    o.add(
+        box_mesh([0.036, -0.008, 0.065], [0.065, 0.008, 0.08], n),
+        37,
+    );
+    o.add(
+        box_mesh([0.036, -0.008, 0.025], [0.065, 0.008, 0.04], n),
+        37,
+    );
     o.add(box_mesh([0.065, -0.008, 0.025], [0.08, 0.008, 0.08], n), 37);
     o
 }
@@ -138,7 +151,12 @@ pub fn chair(n: usize) -> Labelled {
     let mut o = Labelled::new();
     o.add(box_mesh([-0.05, -0.05, 0.10], [0.05, 0.05, 0.115], n), 13);
     o.add(box_mesh([-0.05, 0.04, 0.115], [0.05, 0.05, 0.22], n), 12);
-    for (x, y) in [(-0.045, -0.045), (0.035, -0.045), (-0.045, 0.035), (0.035, 0.035)] {
+    for (x, y) in [
+        (-0.045, -0.045),
+        (0.035, -0.045),
+        (-0.045, 0.035),
+        (0.035, 0.035),
+    ] {
         o.add(box_mesh([x, y, 0.0], [x + 0.01, y + 0.01, 0.10], n), 14);
     }
     o

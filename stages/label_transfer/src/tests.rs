@@ -13,7 +13,11 @@ const NOISE: f64 = 0.002;
 const POINTS: usize = 2_500;
 
 fn objects() -> Vec<(&'static str, Labelled)> {
-    vec![("l_handle", l_handle(3)), ("mug", mug(3)), ("chair", chair(3))]
+    vec![
+        ("l_handle", l_handle(3)),
+        ("mug", mug(3)),
+        ("chair", chair(3)),
+    ]
 }
 
 /// Aligns one simulated annotation and returns (max displacement m, rotation error deg).
@@ -21,41 +25,62 @@ fn recover(obj: &Labelled, perm: usize, extra_deg: f64, seed: u64) -> (f64, f64,
     let mut rng = Rng::from_u64(seed);
     let truth = random_truth(&obj.mesh, perm, extra_deg, &mut rng);
     let (pts, _) = annotate(obj, &truth, POINTS, NOISE, &mut rng);
-    let a = align(&obj.mesh, &pts, &TransferParams::default(), seed, "test/obj").unwrap();
+    let a = align(
+        &obj.mesh,
+        &pts,
+        &TransferParams::default(),
+        seed,
+        "test/obj",
+    )
+    .unwrap();
     let (disp, rot) = pose_error(&obj.mesh, &truth, &a.object_from_annotation);
     (disp, rot, a)
 }
 
 #[test]
 fn icp_recovers_permutations_with_extra_rotation() {
+    let mut worst = (0.0f64, 0.0f64);
     for (name, obj) in objects() {
         for trial in 0..8u64 {
             let seed = 100 + trial;
             let perm = Rng::from_u64(seed * 7).below(24) as usize;
             let (disp, rot, a) = recover(&obj, perm, 15.0, seed);
-            if std::env::var_os("LT_DEBUG").is_some() {
-                eprintln!("ERR {name} {trial} disp {:.4} mm rot {rot:.4} it {}", disp * 1e3, a.iterations);
-            }
+            worst = (worst.0.max(disp), worst.1.max(rot));
             assert!(
                 disp < 1e-3 && rot < 0.5,
                 "{name} trial {trial} perm {perm}: disp {disp:.5} m rot {rot:.3} deg {a:?}"
             );
-            assert!(a.check(&TransferParams::default(), bbox_diagonal_m(&obj.mesh)).is_ok());
+            assert!(
+                a.check(&TransferParams::default(), bbox_diagonal_m(&obj.mesh))
+                    .is_ok()
+            );
         }
     }
+    println!(
+        "worst pose error: {:.4} mm, {:.4} deg",
+        worst.0 * 1e3,
+        worst.1
+    );
 }
 
 #[test]
 fn icp_recovers_every_pure_permutation() {
+    let mut worst = (0.0f64, 0.0f64);
     for (name, obj) in [("l_handle", l_handle(3)), ("mug", mug(3))] {
         for perm in 0..24 {
             let (disp, rot, a) = recover(&obj, perm, 0.0, 1_000 + perm as u64);
+            worst = (worst.0.max(disp), worst.1.max(rot));
             assert!(
                 disp < 1e-3 && rot < 0.5,
                 "{name} perm {perm}: disp {disp:.5} m rot {rot:.3} deg {a:?}"
             );
         }
     }
+    println!(
+        "worst pose error (pure permutations): {:.4} mm, {:.4} deg",
+        worst.0 * 1e3,
+        worst.1
+    );
 }
 
 #[test]
@@ -77,13 +102,20 @@ fn icp_without_scale_refinement_keeps_bbox_scale() {
     assert!(a.fitness > 0.5, "{a:?}");
 }
 
-fn transfer_agreement(obj: &Labelled, params: &TransferParams, seed: u64) -> (f64, crate::Transfer) {
+fn transfer_agreement(
+    obj: &Labelled,
+    params: &TransferParams,
+    seed: u64,
+) -> (f64, crate::Transfer) {
     let mut rng = Rng::from_u64(seed);
     let perm = rng.below(24) as usize;
     let truth = random_truth(&obj.mesh, perm, 10.0, &mut rng);
     let (pts, labels) = annotate(obj, &truth, POINTS, NOISE, &mut rng);
     let t = align_and_transfer(&obj.mesh, &pts, &labels, params, seed, "test/obj").unwrap();
-    (area_agreement(&obj.mesh, &t.face_labels.labels, &obj.labels), t)
+    (
+        area_agreement(&obj.mesh, &t.face_labels.labels, &obj.labels),
+        t,
+    )
 }
 
 #[test]
@@ -96,7 +128,12 @@ fn label_transfer_agrees_on_99_percent_of_area() {
         for seed in [1u64, 2, 3] {
             let (agree, t) = transfer_agreement(&obj, &TransferParams::default(), seed);
             let (agree_off, _) = transfer_agreement(&obj, &off, seed);
-            assert!(agree >= 0.99, "{name} seed {seed}: {agree} {:?}", t.alignment);
+            println!("agreement {name} seed {seed}: {agree:.5} (cleanup off: {agree_off:.5})");
+            assert!(
+                agree >= 0.99,
+                "{name} seed {seed}: {agree} {:?}",
+                t.alignment
+            );
             // The cleanup must never make things worse on part-structured objects.
             assert!(agree + 1e-12 >= agree_off, "{name}: {agree} < {agree_off}");
             let total: f64 = t.face_labels.per_label_area.iter().map(|x| x.1).sum();
@@ -116,14 +153,26 @@ fn transfer_with_exact_points_is_exact_away_from_contacts() {
     // labelled perfectly even without the cleanup.
     let mut obj = crate::testkit::box_mesh([0.0, 0.0, 0.0], [0.1, 0.1, 0.1], 2);
     let n = obj.triangles.len();
-    obj.append(&crate::testkit::box_mesh([0.2, 0.0, 0.0], [0.3, 0.1, 0.1], 2));
-    let truth: Vec<u8> = (0..obj.triangles.len()).map(|f| u8::from(f >= n) * 5).collect();
+    obj.append(&crate::testkit::box_mesh(
+        [0.2, 0.0, 0.0],
+        [0.3, 0.1, 0.1],
+        2,
+    ));
+    let truth: Vec<u8> = (0..obj.triangles.len())
+        .map(|f| u8::from(f >= n) * 5)
+        .collect();
     let l = Labelled {
         mesh: obj,
         labels: truth,
     };
     let mut rng = Rng::from_u64(4);
-    let (pts, labels) = annotate(&l, &langshape_geometry::Similarity::identity(), 500, 0.0, &mut rng);
+    let (pts, labels) = annotate(
+        &l,
+        &langshape_geometry::Similarity::identity(),
+        500,
+        0.0,
+        &mut rng,
+    );
     let p = TransferParams {
         component_cleanup: false,
         ..Default::default()
@@ -166,24 +215,111 @@ fn cleanup_fixes_a_hidden_contact_cap() {
         labels: Vec::new(),
     };
     let slab = crate::testkit::box_mesh([-0.05, -0.05, 0.1], [0.05, 0.05, 0.11], 4);
-    o.labels.extend(std::iter::repeat_n(0u8, slab.triangles.len()));
+    o.labels
+        .extend(std::iter::repeat_n(0u8, slab.triangles.len()));
     o.mesh.append(&slab);
     let leg = crate::testkit::box_mesh([-0.01, -0.01, 0.0], [0.01, 0.01, 0.1], 4);
     let leg_start = o.mesh.triangles.len();
-    o.labels.extend(std::iter::repeat_n(1u8, leg.triangles.len()));
+    o.labels
+        .extend(std::iter::repeat_n(1u8, leg.triangles.len()));
     o.mesh.append(&leg);
     let mut rng = Rng::from_u64(8);
-    let (pts, labels) = annotate(&o, &langshape_geometry::Similarity::identity(), 2_500, 0.0, &mut rng);
-    let on = transfer_face_labels(&o.mesh, &pts, &labels, &TransferParams::default(), 0, "t").unwrap();
+    let (pts, labels) = annotate(
+        &o,
+        &langshape_geometry::Similarity::identity(),
+        2_500,
+        0.0,
+        &mut rng,
+    );
+    let on =
+        transfer_face_labels(&o.mesh, &pts, &labels, &TransferParams::default(), 0, "t").unwrap();
     let off = TransferParams {
         component_cleanup: false,
+        contact_cleanup: false,
         ..Default::default()
     };
     let raw = transfer_face_labels(&o.mesh, &pts, &labels, &off, 0, "t").unwrap();
     assert!(on.labels[leg_start..].iter().all(|&l| l == 1));
     assert_eq!(area_agreement(&o.mesh, &on.labels, &o.labels), 1.0);
-    assert!(raw.labels != on.labels, "the raw vote should have had errors at the contact");
+    assert!(
+        raw.labels != on.labels,
+        "the raw vote should have had errors at the contact"
+    );
     assert!(on.relabelled_faces > 0);
+}
+
+/// Regression: a thin roof lying flush on a car body (coincident faces) voted about half body,
+/// beyond the reach of the component-majority rule; car agreement was 0.82-0.90.
+#[test]
+fn contact_cleanup_fixes_a_slab_lying_flush_on_a_body() {
+    let mut o = Labelled {
+        mesh: Mesh::default(),
+        labels: Vec::new(),
+    };
+    let body = crate::testkit::box_mesh([-0.1, -0.05, 0.0], [0.1, 0.05, 0.06], 6);
+    o.labels
+        .extend(std::iter::repeat_n(0u8, body.triangles.len()));
+    o.mesh.append(&body);
+    let roof = crate::testkit::box_mesh([-0.05, -0.04, 0.06], [0.05, 0.04, 0.065], 6);
+    o.labels
+        .extend(std::iter::repeat_n(1u8, roof.triangles.len()));
+    o.mesh.append(&roof);
+    let mut rng = Rng::from_u64(21);
+    let (pts, labels) = annotate(
+        &o,
+        &langshape_geometry::Similarity::identity(),
+        2_500,
+        0.0005,
+        &mut rng,
+    );
+    let with =
+        transfer_face_labels(&o.mesh, &pts, &labels, &TransferParams::default(), 0, "t").unwrap();
+    let without = TransferParams {
+        contact_cleanup: false,
+        ..Default::default()
+    };
+    let without = transfer_face_labels(&o.mesh, &pts, &labels, &without, 0, "t").unwrap();
+    let a_with = area_agreement(&o.mesh, &with.labels, &o.labels);
+    let a_without = area_agreement(&o.mesh, &without.labels, &o.labels);
+    assert!(a_with >= 0.999, "{a_with}");
+    assert!(
+        a_without < 0.99,
+        "the flush slab should defeat plain voting: {a_without}"
+    );
+}
+
+/// Two parts inside ONE component (as real ShapeNet meshes have) are left apart: no other
+/// component of the minority label touches them, so no vote is "explained" away.
+#[test]
+fn contact_cleanup_keeps_a_second_part_inside_one_component() {
+    let body = crate::testkit::box_mesh([0.0; 3], [0.2, 0.1, 0.1], 6);
+    let truth: Vec<u8> = body
+        .triangles
+        .iter()
+        .map(|t| {
+            let c = (body.vertex(t[0]).x + body.vertex(t[1]).x + body.vertex(t[2]).x) / 3.0;
+            u8::from(c > 0.15)
+        })
+        .collect();
+    let o = Labelled {
+        mesh: body,
+        labels: truth,
+    };
+    let mut rng = Rng::from_u64(5);
+    let (pts, labels) = annotate(
+        &o,
+        &langshape_geometry::Similarity::identity(),
+        2_500,
+        0.0,
+        &mut rng,
+    );
+    let params = TransferParams {
+        component_cleanup: false,
+        ..Default::default()
+    };
+    let got = transfer_face_labels(&o.mesh, &pts, &labels, &params, 0, "t").unwrap();
+    assert_eq!(got.relabelled_faces, 0);
+    assert!(got.labels.contains(&1) && got.labels.contains(&0));
 }
 
 fn unit_box() -> Mesh {
@@ -194,7 +330,12 @@ fn unit_box() -> Mesh {
 fn errors_on_empty_nan_and_degenerate_inputs() {
     let p = TransferParams::default();
     let mesh = unit_box();
-    let pts = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5], [0.3, 0.2, 1.0]];
+    let pts = vec![
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.5],
+        [0.3, 0.2, 1.0],
+    ];
     assert!(matches!(
         align(&mesh, &[], &p, 0, "x"),
         Err(TransferError::Empty { .. })
@@ -251,7 +392,10 @@ fn errors_on_empty_nan_and_degenerate_inputs() {
     ));
     assert!(matches!(
         transfer_face_labels(&mesh, &pts, &[1, 2], &p, 0, "x"),
-        Err(TransferError::LabelCountMismatch { points: 4, labels: 2 })
+        Err(TransferError::LabelCountMismatch {
+            points: 4,
+            labels: 2
+        })
     ));
     assert!(matches!(
         transfer_face_labels(&mesh, &nan, &[0; 4], &p, 0, "x"),
@@ -277,6 +421,11 @@ fn points_from_another_shape_fail_the_check() {
     let (pts, labels) = annotate(&mug, &truth, POINTS, NOISE, &mut rng);
     let a = align(&chair.mesh, &pts, &p, 1, "wrong").unwrap();
     let diag = bbox_diagonal_m(&chair.mesh);
+    println!(
+        "wrong shape: rmse/diag {:.4}, fitness {:.3}",
+        a.rmse_m / diag,
+        a.fitness
+    );
     match a.check(&p, diag) {
         Err(TransferError::PoorAlignment {
             rmse_m, fitness, ..
@@ -291,7 +440,10 @@ fn points_from_another_shape_fail_the_check() {
     ));
     // The same points on their own mesh pass.
     let good = align(&mug.mesh, &pts, &p, 1, "right").unwrap();
-    assert!(good.check(&p, bbox_diagonal_m(&mug.mesh)).is_ok(), "{good:?}");
+    assert!(
+        good.check(&p, bbox_diagonal_m(&mug.mesh)).is_ok(),
+        "{good:?}"
+    );
 }
 
 #[test]
@@ -318,7 +470,11 @@ fn results_are_deterministic() {
 #[test]
 fn timing_10k_triangles() {
     let obj = chair(12);
-    assert!(obj.mesh.triangles.len() >= 10_000, "{}", obj.mesh.triangles.len());
+    assert!(
+        obj.mesh.triangles.len() >= 10_000,
+        "{}",
+        obj.mesh.triangles.len()
+    );
     let p = TransferParams::default();
     let mut rng = Rng::from_u64(31);
     let truth = random_truth(&obj.mesh, 9, 10.0, &mut rng);
@@ -326,9 +482,17 @@ fn timing_10k_triangles() {
     let mut times = Vec::new();
     let mut last = None;
     for run in 0..5 {
+        let q0 = crate::align::QUERIES.with(|q| q.get());
         let t0 = std::time::Instant::now();
         let a = align(&obj.mesh, &pts, &p, run, "timing").unwrap();
         let t1 = std::time::Instant::now();
+        let q1 = crate::align::QUERIES.with(|q| q.get());
+        println!(
+            "timing run {run}: align {:.1} ms, {} queries, {} iterations",
+            (t1 - t0).as_secs_f64() * 1e3,
+            q1 - q0,
+            a.iterations
+        );
         let aligned = a.transform_points(&pts);
         let fl = transfer_face_labels(&obj.mesh, &aligned, &labels, &p, run, "timing").unwrap();
         let t2 = std::time::Instant::now();
@@ -337,42 +501,22 @@ fn timing_10k_triangles() {
     }
     times.sort_by(|x, y| (x.0 + x.1).total_cmp(&(y.0 + y.1)));
     let (ta, tl) = times[times.len() / 2];
+    let best = times[0].0 + times[0].1;
     let (a, fl) = last.unwrap();
     let agree = area_agreement(&obj.mesh, &fl.labels, &obj.labels);
     println!(
-        "timing: {} triangles, {} points: align {:.1} ms, labels {:.1} ms, total {:.1} ms (median of 5); \
+        "timing: {} triangles, {} points: align {:.1} ms, labels {:.1} ms, total {:.1} ms (median of 5, best {:.1} ms); \
          refine iterations {}, rmse {:.3} mm, agreement {:.4}",
         obj.mesh.triangles.len(),
         POINTS,
         ta * 1e3,
         tl * 1e3,
         (ta + tl) * 1e3,
+        best * 1e3,
         a.iterations,
         a.rmse_m * 1e3,
         agree
     );
     assert!(agree >= 0.99);
     assert!(ta + tl < 1.0, "{ta} + {tl} s");
-}
-
-#[test]
-fn zz_kiddo_speed() {
-    use kiddo::{ImmutableKdTree, SquaredEuclidean};
-    let obj = chair(12);
-    let s = langshape_geometry::SurfaceSampler::new(&obj.mesh);
-    let mut rng = Rng::from_u64(1);
-    let mut out = Vec::new();
-    s.sample_into(&mut rng, 20_000, &mut out);
-    let pts: Vec<[f32; 3]> = out.iter().map(|p| [p.point.x as f32, p.point.y as f32, p.point.z as f32]).collect();
-    let t0 = std::time::Instant::now();
-    let tree = ImmutableKdTree::<f32, 3>::new_from_slice(&pts).unwrap();
-    let tb = t0.elapsed();
-    let mut qs = Vec::new();
-    s.sample_into(&mut rng, 200_000, &mut out);
-    for p in &out { qs.push([p.point.x as f32 + 0.0005, p.point.y as f32, p.point.z as f32 - 0.0003]); }
-    let t0 = std::time::Instant::now();
-    let mut acc = 0u64;
-    for q in &qs { acc += tree.query(q).nearest_one::<SquaredEuclidean<f32>>().execute().item as u64; }
-    let tq = t0.elapsed();
-    println!("kiddo: build {:?}, {} queries {:?} -> {:.2} M/s ({acc})", tb, qs.len(), tq, qs.len() as f64 / tq.as_secs_f64() / 1e6);
 }
