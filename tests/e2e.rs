@@ -741,3 +741,352 @@ fn normal_variant_of_the_annotations_builds_the_same_objects() {
         assert!(o.label_agreement.unwrap() > 0.99, "{o:?}");
     }
 }
+
+/// Every sentence of the `language` shards of a build, with the mode checker's verdict.
+fn language_rows(root: &Path) -> Vec<langshape_schema::language::LanguageRecord> {
+    let mut rows = Vec::new();
+    for p in table_files(root, "language") {
+        rows.extend(langshape::steps::language::read_language(&p).unwrap());
+    }
+    rows
+}
+
+#[test]
+fn language_table_obeys_every_mode_for_every_part() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = manifest(tmp.path(), "lang", SMALL, 2, "");
+    let out = tmp.path().join("out");
+    ok(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    let data = langshape_language::LanguageData::embedded().unwrap();
+    let rows = language_rows(&out);
+    let mut per_mode: BTreeMap<String, usize> = BTreeMap::new();
+    for r in &rows {
+        langshape_language::check_row(&data, r).unwrap_or_else(|v| panic!("{v}"));
+        assert_eq!(r.generator, "offline");
+        *per_mode.entry(r.mode.clone()).or_default() += 1;
+    }
+    eprintln!("sentences per mode: {per_mode:?}");
+    // Every part of every object has 2 sentences per mode (one_best_part: its best part).
+    let mut objects = Vec::new();
+    for p in table_files(&out, "objects") {
+        for b in read_batches(&p) {
+            objects.extend(langshape_schema::tables::objects_from_batch(&b).unwrap());
+        }
+    }
+    for o in &objects {
+        for part in &o.parts {
+            for mode in langshape_language::Mode::ALL {
+                let n = rows
+                    .iter()
+                    .filter(|r| {
+                        r.object_id == o.object_id
+                            && r.part_label == part.part_label
+                            && r.mode == mode.as_str()
+                    })
+                    .count();
+                let want = if data.modes_for(&o.category, &part.part_name).contains(&mode) {
+                    2
+                } else {
+                    0
+                };
+                assert_eq!(
+                    n,
+                    want,
+                    "{} {} {}",
+                    o.object_id,
+                    part.part_name,
+                    mode.as_str()
+                );
+            }
+        }
+    }
+    let ids: std::collections::BTreeSet<&str> =
+        rows.iter().map(|r| r.sentence_id.as_str()).collect();
+    assert_eq!(ids.len(), rows.len(), "sentence ids are unique");
+}
+
+/// A loopback chat-completions server: echoes rewrites, judges with the first listed part;
+/// the first attempt of every third payload gets a 429, 500, truncated body or mode-breaking
+/// answer. Returns the base URL and the request counter.
+fn fake_llm_server() -> (String, std::sync::Arc<std::sync::Mutex<u64>>) {
+    use std::io::{BufRead, BufReader, Read, Write};
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let url = format!("http://{}/v1", l.local_addr().unwrap());
+    let count = std::sync::Arc::new(std::sync::Mutex::new(0u64));
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(BTreeMap::<String, u32>::new()));
+    let c2 = count.clone();
+    std::thread::spawn(move || {
+        for s in l.incoming().flatten() {
+            let (count, seen) = (c2.clone(), seen.clone());
+            std::thread::spawn(move || {
+                let mut r = BufReader::new(s.try_clone().unwrap());
+                let mut w = s;
+                loop {
+                    let mut line = String::new();
+                    if r.read_line(&mut line).unwrap_or(0) == 0 {
+                        return;
+                    }
+                    let mut len = 0usize;
+                    loop {
+                        let mut h = String::new();
+                        r.read_line(&mut h).unwrap();
+                        let h = h.trim_end().to_ascii_lowercase();
+                        if h.is_empty() {
+                            break;
+                        }
+                        if let Some(v) = h.strip_prefix("content-length:") {
+                            len = v.trim().parse().unwrap();
+                        }
+                    }
+                    let mut body = vec![0u8; len];
+                    r.read_exact(&mut body).unwrap();
+                    let p: serde_json::Value = serde_json::from_slice(&body).unwrap();
+                    *count.lock().unwrap() += 1;
+                    let attempt = {
+                        let mut g = seen.lock().unwrap();
+                        let n = g.entry(p.to_string()).or_insert(0);
+                        *n += 1;
+                        *n - 1
+                    };
+                    let sys = p["messages"][0]["content"].as_str().unwrap().to_string();
+                    let user = p["messages"][1]["content"].as_str().unwrap().to_string();
+                    let answer = match sys.split("has these parts: ").nth(1) {
+                        Some(list) => list.split([',', '.']).next().unwrap().trim().to_string(),
+                        None => user,
+                    };
+                    let ok_body = |c: &str| {
+                        serde_json::json!({"choices": [{"message": {"role": "assistant", "content": c}}],
+                            "usage": {"prompt_tokens": 30, "completion_tokens": 9}})
+                        .to_string()
+                    };
+                    let h = body
+                        .iter()
+                        .fold(0u32, |a, b| a.wrapping_mul(31).wrapping_add(u32::from(*b)));
+                    let (status, extra, b) = match (attempt, h % 12) {
+                        (0, 0) => (
+                            "429 Too Many Requests",
+                            "Retry-After: 0\r\n",
+                            "{}".to_string(),
+                        ),
+                        (0, 3) => ("500 Internal Server Error", "", "no".to_string()),
+                        (0, 6) => {
+                            let b = ok_body(&answer);
+                            ("200 OK", "", b[..b.len() / 2].to_string())
+                        }
+                        (_, 9) => (
+                            "200 OK",
+                            "",
+                            ok_body(&format!("{answer} Use the mug by its handle")),
+                        ),
+                        _ => ("200 OK", "", ok_body(&answer)),
+                    };
+                    let resp = format!(
+                        "HTTP/1.1 {status}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n{extra}\r\n{b}",
+                        b.len()
+                    );
+                    if w.write_all(resp.as_bytes()).is_err() {
+                        return;
+                    }
+                }
+            });
+        }
+    });
+    (url, count)
+}
+
+fn files_containing(root: &Path, needle: &str) -> Vec<PathBuf> {
+    let mut hits = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if String::from_utf8_lossy(&std::fs::read(&p).unwrap()).contains(needle) {
+                hits.push(p);
+            }
+        }
+    }
+    hits
+}
+
+#[test]
+fn llm_language_build_survives_failures_resends_nothing_and_never_leaks_the_key() {
+    const KEY: &str = "sk-e2e-31415926-secret-do-not-leak";
+    let (url, count) = fake_llm_server();
+    let tmp = tempfile::tempdir().unwrap();
+    let extra = format!(
+        "[language]\nsentences_per_mode = 1\n[language.llm]\nbase_url = \"{url}\"\nmodel = \"fake-e2e\"\napi_key_env = \"LANGSHAPE_E2E_KEY\"\nmax_concurrency = 3\ntimeout_s = 5\nmax_retries = 3\nbackoff_ms = 5\nrewrite = true\njudge = true\n"
+    );
+    let m = manifest(tmp.path(), "llm", &["mug", "knife"], 2, &extra);
+    let out = tmp.path().join("out");
+    let run = |args: &[&str]| {
+        let o = Command::new(BIN)
+            .args(args)
+            .env("LANGSHAPE_E2E_KEY", KEY)
+            .env("LANGSHAPE_LOG", "debug")
+            .env_remove("RUST_LOG")
+            .output()
+            .unwrap();
+        let log = format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(o.status.success(), "{args:?}: {log}");
+        assert!(!log.contains(KEY), "the key is in the output of {args:?}");
+        log
+    };
+    let (ms, os) = (m.to_str().unwrap(), out.to_str().unwrap());
+    let dry = run(&["build", ms, "--out", os, "--dry-run"]);
+    assert!(
+        dry.contains("would be sent") && dry.contains("\"purpose\":\"rewrite\""),
+        "{dry}"
+    );
+    assert_eq!(*count.lock().unwrap(), 0, "a dry run sends nothing");
+    run(&["build", ms, "--out", os]);
+    let first = *count.lock().unwrap();
+    assert!(first > 0);
+    let data = langshape_language::LanguageData::embedded().unwrap();
+    let rows = language_rows(&out);
+    assert!(!rows.is_empty());
+    for r in &rows {
+        langshape_language::check_row(&data, r).unwrap_or_else(|v| panic!("{v}"));
+        assert!(r.request_hash.is_some() && r.judge_request_hash.is_some());
+    }
+    assert!(rows.iter().any(|r| r.generator == "fake-e2e"));
+    assert!(
+        rows.iter().any(|r| r.fallback.is_some()),
+        "mode-breaking answers fall back"
+    );
+    let stats: Vec<serde_json::Value> = std::fs::read_dir(out.join("_cache/llm/stats"))
+        .unwrap()
+        .map(|e| serde_json::from_slice(&std::fs::read(e.unwrap().path()).unwrap()).unwrap())
+        .collect();
+    let sent: u64 = stats
+        .iter()
+        .map(|s| s["llm"]["requests_sent"].as_u64().unwrap())
+        .sum();
+    assert_eq!(sent, first, "stats count every request");
+    // Re-run the language stage from scratch over the same cache: zero requests.
+    std::fs::remove_dir_all(out.join("_state/language")).unwrap();
+    std::fs::remove_dir_all(out.join("language")).unwrap();
+    let again = run(&["build", ms, "--out", os]);
+    assert!(again.contains("language"), "{again}");
+    assert_eq!(
+        *count.lock().unwrap(),
+        first,
+        "the second run sent requests"
+    );
+    assert_eq!(language_rows(&out), rows);
+    let dry = run(&["build", ms, "--out", os, "--dry-run"]);
+    assert!(dry.contains(", 0 would be sent"), "{dry}");
+    assert_eq!(
+        files_containing(&out, KEY),
+        Vec::<PathBuf>::new(),
+        "the key is in the build folder"
+    );
+}
+
+/// Reads every grasps shard back through the schema's own reader.
+fn grasp_rows(root: &Path) -> Vec<langshape_schema::grasps::GraspRecord> {
+    table_files(root, "grasps")
+        .iter()
+        .flat_map(|p| read_batches(p))
+        .flat_map(|b| langshape_schema::grasps::grasps_from_batch(&b).unwrap())
+        .collect()
+}
+
+#[test]
+fn build_samples_grasps_on_every_part_with_contacts_on_that_part() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = manifest(tmp.path(), "grasps", &["mug", "knife", "table"], 2, "");
+    let out = tmp.path().join("out");
+    ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let objects: Vec<langshape_schema::ObjectRecord> = table_files(&out, "objects")
+        .iter()
+        .flat_map(|p| read_batches(p))
+        .flat_map(|b| langshape_schema::tables::objects_from_batch(&b).unwrap())
+        .collect();
+    let labels: BTreeMap<String, Vec<u8>> = table_files(&out, "mesh_labels")
+        .iter()
+        .flat_map(|p| read_batches(p))
+        .flat_map(|b| langshape_schema::tables::mesh_labels_from_batch(&b).unwrap())
+        .map(|r| (r.object_id, r.face_labels))
+        .collect();
+    let grasps = grasp_rows(&out);
+    assert_eq!(objects.len(), 3);
+    let mut per_part: BTreeMap<(String, u8), Vec<&langshape_schema::grasps::GraspRecord>> =
+        BTreeMap::new();
+    for g in &grasps {
+        let faces = &labels[&g.object_id];
+        assert_eq!(
+            faces[g.face_a as usize], g.part_label,
+            "contact a off its part"
+        );
+        assert_eq!(
+            faces[g.face_b as usize], g.part_label,
+            "contact b off its part"
+        );
+        assert_eq!(g.reachable.len(), 3, "one flag per placement");
+        assert!(g.width_m > 0.0 && g.width_m <= 0.085);
+        assert!(g.sim_success.is_none());
+        per_part
+            .entry((g.object_id.clone(), g.part_label))
+            .or_default()
+            .push(g);
+    }
+    for o in &objects {
+        for p in o.parts.iter().filter(|p| p.face_count > 0) {
+            let Some(rows) = per_part.get(&(o.object_id.clone(), p.part_label)) else {
+                // A part where no trial succeeded leaves no rows; only the table's slab-like
+                // parts are that hard for a 85 mm gripper, mugs and knives never are.
+                assert_eq!(
+                    o.category, "table",
+                    "no grasps for {} part {}",
+                    o.object_id, p.part_label
+                );
+                continue;
+            };
+            let cap = rows[0].part_trial_cap_reached;
+            if cap {
+                assert!(rows.len() < 60);
+            } else {
+                assert_eq!(rows.len(), 60, "{} part {}", o.object_id, p.part_label);
+            }
+            let idx: Vec<u32> = rows.iter().map(|g| g.grasp_index).collect();
+            assert_eq!(idx, (0..rows.len() as u32).collect::<Vec<_>>());
+        }
+    }
+    // Some grasps are reachable in some placement, and some are not in every one.
+    assert!(grasps.iter().any(|g| g.reachable.iter().any(|r| *r)));
+    assert!(grasps.iter().any(|g| g.reachable.iter().any(|r| !*r)));
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("dataset.json")).unwrap()).unwrap();
+    assert_eq!(
+        meta["tables"]["grasps"]["rows"].as_u64().unwrap(),
+        grasps.len() as u64
+    );
+}
+
+#[test]
+fn grasp_bytes_do_not_depend_on_threads() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = manifest(tmp.path(), "gthreads", &["mug", "knife"], 1, "");
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let ms = m.to_str().unwrap();
+    ok(&["build", ms, "--out", a.to_str().unwrap(), "--threads", "1"]);
+    ok(&["build", ms, "--out", b.to_str().unwrap(), "--threads", "2"]);
+    let (fa, fb) = (table_files(&a, "grasps"), table_files(&b, "grasps"));
+    assert!(!fa.is_empty());
+    for (x, y) in fa.iter().zip(&fb) {
+        assert_eq!(std::fs::read(x).unwrap(), std::fs::read(y).unwrap());
+    }
+    assert!(!grasp_rows(&a).is_empty());
+}

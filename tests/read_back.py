@@ -34,6 +34,18 @@ def main() -> int:
     nlabels = [len(l) for l in clouds.column("labels").to_pylist()]
     assert nlabels == npoints
 
+    # Grasps: at most 60 per (object, part), every row keyed by an object of the build.
+    if (root / "grasps").exists():
+        grasps = ds.dataset(root / "grasps", format="parquet").to_table(
+            columns=["object_id", "part_label", "width_m", "reachable"]
+        )
+        assert grasps.num_rows == meta["tables"]["grasps"]["rows"], grasps.num_rows
+        per_part = Counter(zip(grasps.column("object_id").to_pylist(),
+                               grasps.column("part_label").to_pylist()))
+        assert max(per_part.values(), default=0) <= 60, per_part
+        ids = set(objects.column("object_id").to_pylist())
+        assert {o for o, _ in per_part} <= ids
+
     # Key-value metadata carries the schema version and fingerprint.
     first = sorted((root / "clouds").glob("*.parquet"))[0]
     kv = pq.ParquetFile(first).metadata.metadata

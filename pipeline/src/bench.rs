@@ -32,9 +32,12 @@ pub fn run(per_category: u32, seed: u64, repeats: u32) -> Result<(), EngineError
     let transfer_params = TransferParams::default();
     let render_params = RenderParams::default();
     println!(
-        "{:<11} {:>9} {:>14} {:>12} {:>10}",
-        "category", "triangles", "transfer_s", "render_s", "generate_s"
+        "{:<11} {:>9} {:>14} {:>12} {:>10} {:>14} {:>8}",
+        "category", "triangles", "transfer_s", "render_s", "generate_s", "grasp_ms_part", "accept"
     );
+    let gripper = langshape_geometry::gripper::GripperConfig::default();
+    let grasp_params = langshape_grasp_sample::GraspParams::default();
+    let (mut sum_g, mut max_g, mut parts_g) = (0.0f64, 0.0f64, 0u32);
     let (mut sum_t, mut sum_r, mut n) = (0.0, 0.0, 0u32);
     let (mut max_t, mut max_r) = (0.0f64, 0.0f64);
     for category in &CATEGORIES {
@@ -80,17 +83,60 @@ pub fn run(per_category: u32, seed: u64, repeats: u32) -> Result<(), EngineError
                     &render_params,
                 )
             });
-            if let Err(e) = rendered {
-                println!("{:<11} render failed: {e}", category.name);
-                continue;
+            let clouds = match rendered {
+                Ok(c) => c,
+                Err(e) => {
+                    println!("{:<11} render failed: {e}", category.name);
+                    continue;
+                }
+            };
+            // Grasp sampling on every part, with the render's placements for reachability.
+            let mut places = std::collections::BTreeMap::new();
+            for c in &clouds {
+                if let (Some(p), Some(m)) = (c.placement, c.world_from_object) {
+                    places
+                        .entry(p)
+                        .or_insert_with(|| langshape_geometry::pose_from_row_major(&m));
+                }
             }
+            let places: Vec<_> = places.into_values().collect();
+            let mut parts: Vec<u8> = face_labels.clone();
+            parts.sort_unstable();
+            parts.dedup();
+            let (g_s, grasps) = best_of(repeats, || {
+                langshape_grasp_sample::sample_object_grasps(
+                    &mesh,
+                    &face_labels,
+                    &parts,
+                    &places,
+                    &gripper,
+                    &grasp_params,
+                    seed,
+                    &id,
+                )
+            });
+            let (accepted, trials) = match &grasps {
+                Ok(g) => g.iter().fold((0usize, 0u32), |(a, t), p| {
+                    (a + p.grasps.len(), t + p.trials)
+                }),
+                Err(e) => {
+                    println!("{:<11} grasp sampling failed: {e}", category.name);
+                    (0, 0)
+                }
+            };
+            let g_part = g_s / parts.len().max(1) as f64;
+            sum_g += g_s;
+            max_g = max_g.max(g_part);
+            parts_g += parts.len() as u32;
             println!(
-                "{:<11} {:>9} {:>14.4} {:>12.4} {:>10.4}",
+                "{:<11} {:>9} {:>14.4} {:>12.4} {:>10.4} {:>14.2} {:>8.3}",
                 category.name,
                 mesh.triangles.len(),
                 t_s,
                 r_s,
-                gen_s
+                gen_s,
+                g_part * 1e3,
+                accepted as f64 / trials.max(1) as f64
             );
             sum_t += t_s;
             sum_r += r_s;
@@ -106,6 +152,13 @@ pub fn run(per_category: u32, seed: u64, repeats: u32) -> Result<(), EngineError
             max_t,
             sum_r / n as f64,
             max_r
+        );
+    }
+    if parts_g > 0 {
+        println!(
+            "grasp sampling, one core: {:.2} ms per part (max {:.2}) over {parts_g} parts; accept = grasps kept per trial",
+            sum_g / parts_g as f64 * 1e3,
+            max_g * 1e3
         );
     }
     Ok(())

@@ -48,6 +48,10 @@ enum Command {
         /// No progress bars, only errors and the summary.
         #[arg(long, short)]
         quiet: bool,
+        /// Print the LLM requests the language stage would send (payloads and hashes, never
+        /// the key) and exit without building or sending anything.
+        #[arg(long)]
+        dry_run: bool,
     },
     /// Print the stage DAG, the shard count, and what a build would run or skip.
     Plan {
@@ -127,7 +131,12 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             rank,
             world_size,
             quiet,
+            dry_run,
         } => {
+            if dry_run {
+                langshape::steps::language::dry_run(&manifest, &out)?;
+                return Ok(ExitCode::SUCCESS);
+            }
             let opts = BuildOptions {
                 threads,
                 rank,

@@ -40,6 +40,14 @@ pub struct Manifest {
     pub render: RenderParams,
     #[serde(default)]
     pub output: OutputSection,
+    #[serde(default)]
+    pub gripper: langshape_geometry::gripper::GripperConfig,
+    #[serde(default)]
+    pub grasp_sample: langshape_grasp_sample::GraspParams,
+    #[serde(default)]
+    pub language: langshape_language::LanguageParams,
+    #[serde(default)]
+    pub grasp_label: langshape_grasp_label::LabelParams,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -291,6 +299,23 @@ impl Manifest {
         self.label_transfer
             .validate()
             .map_err(|e| bad("label_transfer", e.to_string()))?;
+        self.gripper
+            .validate()
+            .map_err(|e| bad("gripper", e.to_string()))?;
+        self.grasp_sample
+            .validate()
+            .map_err(|e| bad("grasp_sample", e.to_string()))?;
+        self.language
+            .validate()
+            .map_err(|e| bad("language", e.to_string()))?;
+        self.grasp_label
+            .validate()
+            .map_err(|e| bad("grasp_label", e.to_string()))?;
+        // A user gripper's MJCF is compiled now, so a wrong file or adapter fails before work.
+        if let Some(u) = &self.grasp_label.user_gripper {
+            u.load()
+                .map_err(|e| bad("grasp_label.user_gripper", e.to_string()))?;
+        }
         Ok(())
     }
 

@@ -182,6 +182,52 @@ pub fn read_parquet_metadata(path: &Path) -> Result<Vec<(String, String)>, Write
         .unwrap_or_default())
 }
 
+/// Reads only the named top-level columns of a Parquet file into one batch (a stage that
+/// needs poses from `clouds` should not decode 60k points per object).
+pub fn read_parquet_columns(path: &Path, columns: &[&str]) -> Result<RecordBatch, WriterError> {
+    let file = File::open(path).map_err(|source| WriterError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let rerr = |source| WriterError::Read {
+        path: path.to_path_buf(),
+        source,
+    };
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(rerr)?;
+    let mask =
+        parquet::arrow::ProjectionMask::columns(builder.parquet_schema(), columns.iter().copied());
+    let builder = builder.with_projection(mask);
+    let schema = builder.schema().clone();
+    let projected: Vec<usize> = columns
+        .iter()
+        .filter_map(|c| schema.index_of(c).ok())
+        .collect();
+    let schema =
+        std::sync::Arc::new(
+            schema
+                .project(&projected)
+                .map_err(|source| WriterError::Arrow {
+                    path: path.to_path_buf(),
+                    source,
+                })?,
+        );
+    let reader = builder.with_batch_size(8192).build().map_err(rerr)?;
+    let mut batches = Vec::new();
+    for b in reader {
+        batches.push(b.map_err(|source| WriterError::Arrow {
+            path: path.to_path_buf(),
+            source,
+        })?);
+    }
+    if let Some(first) = batches.first() {
+        return concat_batches(&first.schema(), &batches).map_err(|source| WriterError::Arrow {
+            path: path.to_path_buf(),
+            source,
+        });
+    }
+    Ok(RecordBatch::new_empty(schema))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

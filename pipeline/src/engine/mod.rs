@@ -11,7 +11,7 @@ pub mod step;
 use std::path::PathBuf;
 
 pub use layout::BuildDir;
-pub use step::{Quarantine, ShardResult, Step, StepInput, TableSpec};
+pub use step::{Quarantine, Shard, ShardResult, Step, StepInput, TableSpec};
 
 /// Failures of the engine itself (as opposed to one object's failure, which is quarantined).
 #[derive(Debug, thiserror::Error)]

@@ -1,8 +1,11 @@
 //! Step adapters: one per stage, saying what it reads, writes and fingerprints, and calling the
 //! stage library's pure functions on each object of a shard (in parallel, results in id order).
 
+pub mod grasp_label;
+pub mod grasp_sample;
 pub mod ingest;
 pub mod label_transfer;
+pub mod language;
 pub mod render;
 
 use rayon::prelude::*;
@@ -16,6 +19,9 @@ pub fn all() -> Vec<&'static dyn Step> {
         &ingest::Ingest,
         &label_transfer::LabelTransfer,
         &render::Render,
+        &language::Language,
+        &grasp_sample::GraspSample,
+        &grasp_label::GraspLabel,
     ]
 }
 

@@ -2,6 +2,7 @@
 //! the parry3d bridge and seeded randomness.
 
 pub mod frames;
+pub mod gripper;
 pub mod mesh;
 pub mod parry_bridge;
 pub mod rng;

@@ -2,6 +2,9 @@
 //! and their 50 global part labels, the record types of each table, and their Arrow schemas.
 
 pub mod categories;
+pub mod grasp_labels;
+pub mod grasps;
+pub mod language;
 pub mod records;
 pub mod tables;
 

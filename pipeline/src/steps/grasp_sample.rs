@@ -1,0 +1,164 @@
+//! Step `grasp_sample`: 60 antipodal parallel-jaw grasps on each part of every object (only
+//! on that part's surface), with quality, trial cost and table reachability per placement,
+//! written as the public `grasps` table (MuJoCo label columns left null for `grasp_label`).
+
+use std::collections::BTreeMap;
+
+use arrow::array::{Array, FixedSizeListArray, Float64Array, StringArray, UInt16Array};
+use langshape_geometry::{Pose, pose_from_row_major};
+use langshape_schema::grasps::{GraspRecord, grasps_to_batch};
+use langshape_schema::tables::{TableError, mesh_labels_from_batch, objects_from_batch};
+
+use super::label_transfer::load_scaled;
+use super::{map_objects, quarantine, read_upstream, table_err};
+use crate::engine::{EngineError, ShardResult, Step, StepInput, TableSpec};
+use crate::manifest::Manifest;
+use crate::writer::read_parquet_columns;
+
+pub struct GraspSample;
+
+pub const NAME: &str = "grasp_sample";
+
+impl Step for GraspSample {
+    fn name(&self) -> &'static str {
+        NAME
+    }
+
+    fn version(&self) -> u32 {
+        1
+    }
+
+    fn deps(&self) -> &'static [&'static str] {
+        &[super::label_transfer::NAME, super::render::NAME]
+    }
+
+    fn outputs(&self) -> &'static [TableSpec] {
+        &[TableSpec {
+            name: "grasps",
+            public: true,
+        }]
+    }
+
+    fn params(&self, m: &Manifest) -> serde_json::Value {
+        serde_json::json!({
+            "seed": m.build.seed,
+            "gripper": m.gripper,
+            "grasp_sample": m.grasp_sample,
+        })
+    }
+
+    fn run(&self, input: &StepInput<'_>) -> Result<ShardResult, EngineError> {
+        let (i, n) = (input.shard.index, input.shard.count);
+        let objects = objects_from_batch(&read_upstream(input, "objects", true)?)
+            .map_err(table_err(input.dir.table("objects", true, i, n)))?;
+        let labels = mesh_labels_from_batch(&read_upstream(input, "mesh_labels", true)?)
+            .map_err(table_err(input.dir.table("mesh_labels", true, i, n)))?;
+        let clouds_path = input.dir.table("clouds", true, i, n);
+        let clouds = read_parquet_columns(
+            &clouds_path,
+            &["object_id", "placement", "world_from_object"],
+        )?;
+        let placements = placements_by_object(&clouds).map_err(table_err(clouds_path))?;
+        let pairs: Vec<_> = objects.iter().zip(labels.iter()).collect();
+        let (per_object, quarantined) = map_objects(input, &pairs, |(rec, lab)| {
+            let (mesh, _) = load_scaled(input, NAME, rec)?;
+            if lab.object_id != rec.object_id || lab.face_labels.len() != mesh.triangles.len() {
+                return Err(quarantine(
+                    NAME,
+                    &rec.object_id,
+                    &rec.mesh_path,
+                    format!(
+                        "face labels ({}) do not match the mesh ({} faces); the source changed since label transfer",
+                        lab.face_labels.len(),
+                        mesh.triangles.len()
+                    ),
+                ));
+            }
+            let world_from_object = placements
+                .get(rec.object_id.as_str())
+                .map(Vec::as_slice)
+                .unwrap_or(&[]);
+            let parts: Vec<u8> = rec
+                .parts
+                .iter()
+                .filter(|p| p.face_count > 0)
+                .map(|p| p.part_label)
+                .collect();
+            let grasps = langshape_grasp_sample::sample_object_grasps(
+                &mesh,
+                &lab.face_labels,
+                &parts,
+                world_from_object,
+                &input.manifest.gripper,
+                &input.manifest.grasp_sample,
+                input.manifest.build.seed,
+                &rec.object_id,
+            )
+            .map_err(|e| quarantine(NAME, &rec.object_id, &rec.mesh_path, e))?;
+            Ok(grasps
+                .into_iter()
+                .flat_map(|p| p.grasps)
+                .collect::<Vec<GraspRecord>>())
+        });
+        let objects_done = per_object.len() as u64;
+        let rows: Vec<GraspRecord> = per_object.into_iter().flatten().collect();
+        let batch =
+            grasps_to_batch(&rows).map_err(table_err(input.dir.table("grasps", true, i, n)))?;
+        Ok(ShardResult {
+            tables: vec![batch],
+            objects_done,
+            quarantined,
+        })
+    }
+}
+
+/// Each object's placement poses `world_from_object`, in placement order, from the partial
+/// views of `clouds` (every view of a placement carries the same pose).
+fn placements_by_object(
+    b: &arrow::array::RecordBatch,
+) -> Result<BTreeMap<String, Vec<Pose>>, TableError> {
+    let column_err = |column, expected| TableError::Column { column, expected };
+    let ids = b
+        .column_by_name("object_id")
+        .and_then(|c| c.as_any().downcast_ref::<StringArray>())
+        .ok_or(column_err("object_id", "utf8"))?;
+    let placement = b
+        .column_by_name("placement")
+        .and_then(|c| c.as_any().downcast_ref::<UInt16Array>())
+        .ok_or(column_err("placement", "uint16"))?;
+    let wfo = b
+        .column_by_name("world_from_object")
+        .and_then(|c| c.as_any().downcast_ref::<FixedSizeListArray>())
+        .ok_or(column_err(
+            "world_from_object",
+            "fixed_size_list<float64, 16>",
+        ))?;
+    let mut by: BTreeMap<String, BTreeMap<u16, Pose>> = BTreeMap::new();
+    for row in 0..b.num_rows() {
+        if placement.is_null(row) || wfo.is_null(row) {
+            continue;
+        }
+        let v = wfo.value(row);
+        let v = v.as_any().downcast_ref::<Float64Array>().ok_or(column_err(
+            "world_from_object",
+            "fixed_size_list<float64, 16>",
+        ))?;
+        let m: [f64; 16] = v
+            .values()
+            .as_ref()
+            .try_into()
+            .map_err(|_| TableError::Value {
+                column: "world_from_object",
+                row,
+                problem: format!("has {} values, expected 16", v.len()),
+            })?;
+        by.entry(ids.value(row).to_string())
+            .or_default()
+            .entry(placement.value(row))
+            .or_insert_with(|| pose_from_row_major(&m));
+    }
+    Ok(by
+        .into_iter()
+        .map(|(k, v)| (k, v.into_values().collect()))
+        .collect())
+}

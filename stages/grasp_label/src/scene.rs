@@ -1,0 +1,286 @@
+//! The MJCF model of one labelling scene: the object (one mesh geom per convex piece, mass from
+//! mesh volume x density, friction) and the default parallel-jaw gripper built from the same
+//! [`GripperConfig::boxes`] as the sampler's collision model. Compiled once per object; every
+//! trial runs on its own `MjData`.
+//!
+//! World frame = object frame (metres). The palm is a free body with gravity compensation,
+//! welded to a mocap target, so it moves with real velocities (a teleported mocap palm has zero
+//! velocity and the fingers slide off); its body frame is the grasp frame (x approach, y
+//! closing axis, origin between the pads).
+
+use std::fmt::Write as _;
+
+use langshape_geometry::gripper::GripperConfig;
+use mujoco_rs::prelude::*;
+use parry3d::math::Vector;
+use parry3d::mass_properties::MassProperties;
+
+use crate::decompose::Decomposition;
+use crate::error::LabelError;
+use crate::params::LabelParams;
+
+/// Contact groups: gripper geoms collide only with object geoms (never with each other: the
+/// fingers may meet when they close on nothing).
+const GRIPPER_CONTYPE: u32 = 1;
+const OBJECT_CONTYPE: u32 = 2;
+/// Mass of the palm and of each finger; gravity-compensated, so they only set inertia.
+const PALM_MASS_KG: f64 = 0.5;
+const FINGER_MASS_KG: f64 = 0.05;
+/// Finger servo gain (N/m): the force limit is reached about a centimetre before the
+/// target, so the grip squeezes at the limit; damping keeps the closing speed under F / kv.
+const FINGER_KP_N_M: f64 = 2000.0;
+const FINGER_KV_N_S_M: f64 = 20.0;
+/// Smallest object mass: a near-zero-volume (open, sheet-like) mesh would otherwise be
+/// weightless and every grasp would trivially hold it.
+const MIN_OBJECT_MASS_KG: f64 = 0.005;
+
+/// Indices into the compiled model that the trial reads and writes.
+#[derive(Debug, Clone)]
+pub(crate) struct SceneIds {
+    pub palm_body: usize,
+    pub object_body: usize,
+    pub palm_qpos: usize,
+    pub object_dof: usize,
+    pub finger_qpos: [usize; 2],
+    pub finger_dof: [usize; 2],
+    pub finger_act: [usize; 2],
+    /// Geom ids of the left and right finger pads and the palm.
+    pub finger_geom: [usize; 2],
+    pub palm_geom: usize,
+    /// Object geoms are a contiguous id range.
+    pub object_geoms: std::ops::Range<usize>,
+}
+
+/// The compiled scene of one object.
+pub struct TrialScene {
+    pub(crate) model: MjModel,
+    pub(crate) ids: SceneIds,
+    pub(crate) gripper: GripperConfig,
+    pub(crate) params: LabelParams,
+    pub mass_kg: f64,
+    pub pieces: usize,
+}
+
+fn fmt_v(v: [f64; 3]) -> String {
+    format!("{:.6} {:.6} {:.6}", v[0], v[1], v[2])
+}
+
+/// Object body mass properties: hull geometry for the centre of mass and inertia shape,
+/// scaled to `mass_kg`.
+fn object_inertial(d: &Decomposition, mass_kg: f64) -> Option<([f64; 3], [f64; 4], [f64; 3])> {
+    let mut total: Option<MassProperties> = None;
+    for p in &d.pieces {
+        let verts: Vec<Vector> = p
+            .vertices_m
+            .iter()
+            .map(|v| Vector::new(v[0], v[1], v[2]))
+            .collect();
+        let mp = MassProperties::from_convex_polyhedron(1.0, &verts, &p.triangles);
+        if !mp.mass().is_finite() || mp.mass() <= 0.0 {
+            continue;
+        }
+        total = Some(match total {
+            Some(t) => t + mp,
+            None => mp,
+        });
+    }
+    let t = total?;
+    let scale = mass_kg / t.mass() as f64;
+    let c = t.local_com;
+    let q = t.principal_inertia_local_frame;
+    let i = t.principal_inertia();
+    // Floor the inertia: a needle-like piece set must not make MuJoCo's solver stiff.
+    let floor = mass_kg * 1e-6;
+    let inertia = [
+        (i.x as f64 * scale).max(floor),
+        (i.y as f64 * scale).max(floor),
+        (i.z as f64 * scale).max(floor),
+    ];
+    Some((
+        [c.x as f64, c.y as f64, c.z as f64],
+        [q.w as f64, q.x as f64, q.y as f64, q.z as f64],
+        inertia,
+    ))
+}
+
+/// MJCF of the scene with the default gripper (exposed for debugging and tests).
+pub fn scene_xml(
+    d: &Decomposition,
+    gripper: &GripperConfig,
+    params: &LabelParams,
+) -> Result<(String, f64), LabelError> {
+    let mass_kg = (d.mesh_volume_m3 * params.density_kg_m3).max(MIN_OBJECT_MASS_KG);
+    let (com, quat, inertia) = object_inertial(d, mass_kg)
+        .ok_or_else(|| LabelError::Decomposition("no piece has a positive volume".into()))?;
+    let t = &params.trial;
+    let mu = params.friction;
+    let mut x = String::with_capacity(64 * 1024);
+    let w = |x: &mut String, s: std::fmt::Arguments| {
+        let _ = x.write_fmt(s);
+    };
+    w(
+        &mut x,
+        format_args!(
+            "<mujoco model=\"grasp_trial\">\n<compiler angle=\"radian\" autolimits=\"true\"/>\n\
+             <option timestep=\"{}\" gravity=\"0 -9.81 0\" integrator=\"implicitfast\" cone=\"elliptic\"/>\n\
+             <default><geom solref=\"0.004 1\" solimp=\"0.95 0.99 0.001\"/></default>\n<asset>\n",
+            t.timestep_s
+        ),
+    );
+    for (k, p) in d.pieces.iter().enumerate() {
+        w(
+            &mut x,
+            format_args!(
+                "<mesh name=\"piece{k}\" maxhullvert=\"{}\" inertia=\"convex\" vertex=\"",
+                params.vhacd.max_hull_vertices
+            ),
+        );
+        for v in &p.vertices_m {
+            w(&mut x, format_args!("{} {} {} ", v[0], v[1], v[2]));
+        }
+        x.push_str("\"/>\n");
+    }
+    x.push_str("</asset>\n<worldbody>\n<body name=\"target\" mocap=\"true\"/>\n");
+    let boxes = gripper.boxes(gripper.max_opening_m);
+    let [left, right, palm] = boxes;
+    let pos = |b: &langshape_geometry::gripper::GripperBox| {
+        let v = b.grasp_from_box.translation.vector;
+        [v.x, v.y, v.z]
+    };
+    let geom_box = |x: &mut String, name: &str, b: &langshape_geometry::gripper::GripperBox, at_origin: bool, mass: f64| {
+        let p = if at_origin { [0.0; 3] } else { pos(b) };
+        w(
+            x,
+            format_args!(
+                "<geom name=\"{name}\" type=\"box\" size=\"{}\" pos=\"{}\" mass=\"{mass}\" \
+                 contype=\"{GRIPPER_CONTYPE}\" conaffinity=\"{OBJECT_CONTYPE}\" condim=\"4\" \
+                 friction=\"{mu} 0.005 0.0001\"/>\n",
+                fmt_v(b.half_extents_m),
+                fmt_v(p)
+            ),
+        );
+    };
+    x.push_str("<body name=\"palm\" gravcomp=\"1\">\n<freejoint name=\"palm_free\"/>\n");
+    geom_box(&mut x, "palm", &palm, false, PALM_MASS_KG);
+    let travel = 0.5 * gripper.max_opening_m;
+    for (name, b, axis) in [("left", &left, "0 1 0"), ("right", &right, "0 -1 0")] {
+        w(
+            &mut x,
+            format_args!(
+                "<body name=\"finger_{name}\" pos=\"{}\" gravcomp=\"1\">\n\
+                 <joint name=\"{name}\" type=\"slide\" axis=\"{axis}\" range=\"0 {travel}\" damping=\"1\"/>\n",
+                fmt_v(pos(b))
+            ),
+        );
+        geom_box(&mut x, &format!("pad_{name}"), b, true, FINGER_MASS_KG);
+        x.push_str("</body>\n");
+    }
+    x.push_str("</body>\n");
+    w(
+        &mut x,
+        format_args!(
+            "<body name=\"object\">\n<freejoint name=\"object_free\"/>\n\
+             <inertial pos=\"{}\" quat=\"{} {} {} {}\" mass=\"{mass_kg}\" diaginertia=\"{}\"/>\n",
+            fmt_v(com),
+            quat[0],
+            quat[1],
+            quat[2],
+            quat[3],
+            fmt_v(inertia)
+        ),
+    );
+    for k in 0..d.pieces.len() {
+        w(
+            &mut x,
+            format_args!(
+                "<geom name=\"piece{k}\" type=\"mesh\" mesh=\"piece{k}\" contype=\"{OBJECT_CONTYPE}\" \
+                 conaffinity=\"{GRIPPER_CONTYPE}\" condim=\"4\" friction=\"{mu} 0.005 0.0001\"/>\n"
+            ),
+        );
+    }
+    x.push_str("</body>\n</worldbody>\n");
+    // Weld the palm to the target at the identity relative pose (both start at the origin).
+    x.push_str(
+        "<equality><weld body1=\"target\" body2=\"palm\" solref=\"0.01 1\"/></equality>\n<actuator>\n",
+    );
+    for name in ["left", "right"] {
+        w(
+            &mut x,
+            format_args!(
+                "<position name=\"{name}\" joint=\"{name}\" kp=\"{FINGER_KP_N_M}\" kv=\"{FINGER_KV_N_S_M}\" \
+                 ctrlrange=\"0 {travel}\" forcerange=\"-{f} {f}\"/>\n",
+                f = t.finger_force_n
+            ),
+        );
+    }
+    x.push_str("</actuator>\n</mujoco>\n");
+    Ok((x, mass_kg))
+}
+
+fn id_of(model: &MjModel, kind: MjtObjBase, name: &str) -> Result<usize, LabelError> {
+    model
+        .name_to_id(kind, name)
+        .ok_or_else(|| LabelError::Compile(format!("the scene has no `{name}`")))
+}
+
+impl TrialScene {
+    /// Compiles the scene of one object with the default gripper.
+    pub fn new(
+        d: &Decomposition,
+        gripper: &GripperConfig,
+        params: &LabelParams,
+    ) -> Result<Self, LabelError> {
+        gripper
+            .validate()
+            .map_err(|e| LabelError::Param {
+                field: "gripper",
+                problem: e.to_string(),
+            })?;
+        let (xml, mass_kg) = scene_xml(d, gripper, params)?;
+        let model = MjModel::from_xml_string(&xml).map_err(|e| LabelError::Compile(format!("{e:?}")))?;
+        let body = |n| id_of(&model, MjtObjBase::mjOBJ_BODY, n);
+        let joint = |n| id_of(&model, MjtObjBase::mjOBJ_JOINT, n);
+        let geom = |n| id_of(&model, MjtObjBase::mjOBJ_GEOM, n);
+        let act = |n| id_of(&model, MjtObjBase::mjOBJ_ACTUATOR, n);
+        let qadr = |j: usize| model.jnt_qposadr()[j] as usize;
+        let dadr = |j: usize| model.jnt_dofadr()[j] as usize;
+        let (pj, oj, lj, rj) = (
+            joint("palm_free")?,
+            joint("object_free")?,
+            joint("left")?,
+            joint("right")?,
+        );
+        let first_piece = geom("piece0")?;
+        let ids = SceneIds {
+            palm_body: body("palm")?,
+            object_body: body("object")?,
+            palm_qpos: qadr(pj),
+            object_dof: dadr(oj),
+            finger_qpos: [qadr(lj), qadr(rj)],
+            finger_dof: [dadr(lj), dadr(rj)],
+            finger_act: [act("left")?, act("right")?],
+            finger_geom: [geom("pad_left")?, geom("pad_right")?],
+            palm_geom: geom("palm")?,
+            object_geoms: first_piece..first_piece + d.pieces.len(),
+        };
+        Ok(Self {
+            model,
+            ids,
+            gripper: gripper.clone(),
+            params: params.clone(),
+            mass_kg,
+            pieces: d.pieces.len(),
+        })
+    }
+
+    /// A fresh simulation state for one worker (reused across that worker's trials).
+    pub fn make_data(&self) -> Result<MjData<&MjModel>, LabelError> {
+        self.model
+            .try_make_data()
+            .map_err(|e| LabelError::Data(format!("{e:?}")))
+    }
+
+    pub fn model(&self) -> &MjModel {
+        &self.model
+    }
+}

@@ -1,0 +1,341 @@
+//! Trials on exact shapes (a box lifted, a grasp beside it missed), a procedural mug's handle
+//! (grasped, and its hole kept by the decomposition), determinism across thread counts, and
+//! the user-gripper adapter's errors.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use langshape_geometry::gripper::GripperConfig;
+use langshape_geometry::{Mesh, Pose, Similarity};
+use mujoco_rs::prelude::*;
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use rayon::prelude::*;
+
+use crate::{Decomposition, FailureReason, LabelParams, TrialScene, UserGripper, decompose};
+
+fn cube(half: f32) -> Mesh {
+    let h = half;
+    let v = vec![
+        [-h, -h, -h],
+        [h, -h, -h],
+        [h, h, -h],
+        [-h, h, -h],
+        [-h, -h, h],
+        [h, -h, h],
+        [h, h, h],
+        [-h, h, h],
+    ];
+    let t = vec![
+        [0, 2, 1],
+        [0, 3, 2],
+        [4, 5, 6],
+        [4, 6, 7],
+        [0, 1, 5],
+        [0, 5, 4],
+        [2, 3, 7],
+        [2, 7, 6],
+        [1, 2, 6],
+        [1, 6, 5],
+        [0, 4, 7],
+        [0, 7, 3],
+    ];
+    Mesh::new(v, t)
+}
+
+/// A grasp frame from its approach (x) and closing (y) axes at `at`.
+fn grasp(at: [f64; 3], approach: Vector3<f64>, closing: Vector3<f64>) -> Pose {
+    let z = approach.cross(&closing);
+    let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[approach, closing, z]));
+    Isometry3::from_parts(
+        Translation3::new(at[0], at[1], at[2]),
+        UnitQuaternion::from_rotation_matrix(&r),
+    )
+}
+
+/// Top-down (approach -y, the object frame's down) grasp closing along x.
+fn top_down(at: [f64; 3]) -> Pose {
+    grasp(at, -Vector3::y(), Vector3::x())
+}
+
+fn box_scene() -> TrialScene {
+    let params = LabelParams::default();
+    let d = decompose(&cube(0.025), &params.vhacd).unwrap();
+    TrialScene::new(&d, &GripperConfig::default(), &params).unwrap()
+}
+
+#[test]
+fn centred_grasp_lifts_a_box() {
+    let scene = box_scene();
+    let mut data = scene.make_data().unwrap();
+    let out = scene.run_trial(&mut data, &top_down([0.0, 0.0, 0.0]), 0.07);
+    assert!(out.success, "{out:?}");
+    assert_eq!(out.failure, None);
+    assert_eq!(out.finger_contacts, 2);
+    assert!((out.closing_width_m - 0.05).abs() < 0.004, "{out:?}");
+    assert!(out.lift_m > 0.1, "{out:?}");
+    assert!(out.slip_m < 0.01, "{out:?}");
+}
+
+#[test]
+fn grasp_beside_the_box_misses() {
+    let scene = box_scene();
+    let mut data = scene.make_data().unwrap();
+    let out = scene.run_trial(&mut data, &top_down([0.0, 0.0, 0.08]), 0.07);
+    assert!(!out.success);
+    assert_eq!(out.failure, Some(FailureReason::Missed), "{out:?}");
+    assert_eq!(out.finger_contacts, 0);
+    assert!(out.closing_width_m < 0.005, "{out:?}");
+}
+
+#[test]
+fn finger_inside_the_box_is_initial_penetration() {
+    let scene = box_scene();
+    let mut data = scene.make_data().unwrap();
+    // Opening narrower than the box: the pads start inside it.
+    let out = scene.run_trial(&mut data, &top_down([0.0, 0.0, 0.0]), 0.03);
+    assert_eq!(out.failure, Some(FailureReason::InitialPenetration), "{out:?}");
+}
+
+/// A procedural mug at tabletop size (longest side 0.12 m) and its handle's face mask.
+fn mug() -> (Mesh, Vec<bool>) {
+    let cat = langshape_schema::category_by_name("mug").unwrap();
+    let obj = langshape_source::generate::procedural_tree_object(7, cat, 0);
+    let handle_label = cat.global_label(1).unwrap();
+    let ext = obj.mesh.aabb().extents();
+    let s = 0.12 / ext.iter().cloned().fold(0.0, f64::max);
+    let mesh = obj.mesh.transformed(&Similarity::from_scaling(s));
+    let handle = obj
+        .face_labels_local
+        .iter()
+        .map(|&l| cat.global_label(l) == Some(handle_label))
+        .collect();
+    (mesh, handle)
+}
+
+struct HandleGeometry {
+    /// Centre of the bar's cross section at the handle's far point.
+    grip_m: [f64; 3],
+    /// Centre of the hole between handle and wall.
+    hole_m: [f64; 3],
+    hole_width_m: f64,
+}
+
+fn handle_geometry(mesh: &Mesh, handle: &[bool]) -> HandleGeometry {
+    let mut hv = Vec::new();
+    for (t, &h) in mesh.triangles.iter().zip(handle) {
+        if h {
+            for &i in t {
+                hv.push(mesh.vertices[i as usize]);
+            }
+        }
+    }
+    let ymin = hv.iter().map(|v| v[1]).fold(f32::MAX, f32::min);
+    let ymax = hv.iter().map(|v| v[1]).fold(f32::MIN, f32::max);
+    let cy = 0.5 * (ymin + ymax);
+    let band: Vec<_> = hv
+        .iter()
+        .filter(|v| (v[1] - cy).abs() < 0.08 * (ymax - ymin))
+        .collect();
+    let bx_min = band.iter().map(|v| v[0]).fold(f32::MAX, f32::min);
+    let bx_max = band.iter().map(|v| v[0]).fold(f32::MIN, f32::max);
+    // The body's wall at the handle's height, on the handle side.
+    let wall = mesh
+        .triangles
+        .iter()
+        .zip(handle)
+        .filter(|(_, h)| !**h)
+        .flat_map(|(t, _)| t.iter().map(|&i| mesh.vertices[i as usize]))
+        .filter(|v| (v[1] - cy).abs() < 0.25 * (ymax - ymin) && v[2].abs() < 0.002)
+        .map(|v| v[0])
+        .fold(f32::MIN, f32::max);
+    HandleGeometry {
+        grip_m: [0.5 * (bx_min + bx_max) as f64, cy as f64, 0.0],
+        hole_m: [0.5 * (wall + bx_min) as f64, cy as f64, 0.0],
+        hole_width_m: (bx_min - wall) as f64,
+    }
+}
+
+#[test]
+fn mug_handle_grasp_succeeds() {
+    let (mesh, handle) = mug();
+    let params = LabelParams::default();
+    let t0 = std::time::Instant::now();
+    let d = decompose(&mesh, &params.vhacd).unwrap();
+    let secs = t0.elapsed().as_secs_f64();
+    eprintln!("mug: {} pieces in {secs:.3} s", d.pieces.len());
+    let h = handle_geometry(&mesh, &handle);
+    let scene = TrialScene::new(&d, &GripperConfig::default(), &params).unwrap();
+    let mut data = scene.make_data().unwrap();
+    // Approach towards the mug (-x), close across the bar (z).
+    let g = grasp(h.grip_m, -Vector3::x(), Vector3::z());
+    let out = scene.run_trial(&mut data, &g, 0.06);
+    eprintln!("mug handle: {out:?}, mass {} kg", scene.mass_kg);
+    assert!(out.success, "{out:?}");
+    assert_eq!(out.finger_contacts, 2);
+}
+
+/// Drops a small ball onto static pieces above the handle hole; true when it falls straight
+/// through (below the hole within free-fall time plus a margin, still over the hole).
+fn ball_falls_through(pieces: &Decomposition, hole: [f64; 3], radius_m: f64, hole_width_m: f64) -> bool {
+    let mut x = String::from(
+        "<mujoco><option timestep=\"0.002\" gravity=\"0 0 -9.81\"/><asset>",
+    );
+    for (k, p) in pieces.pieces.iter().enumerate() {
+        x.push_str(&format!("<mesh name=\"m{k}\" vertex=\""));
+        for v in &p.vertices_m {
+            x.push_str(&format!("{} {} {} ", v[0], v[1], v[2]));
+        }
+        x.push_str("\"/>");
+    }
+    x.push_str("</asset><worldbody>");
+    for k in 0..pieces.pieces.len() {
+        x.push_str(&format!("<geom type=\"mesh\" mesh=\"m{k}\"/>"));
+    }
+    let start_z = hole[2] + 0.06;
+    x.push_str(&format!(
+        "<body pos=\"{} {} {start_z}\"><freejoint/><geom type=\"sphere\" size=\"{radius_m}\" mass=\"0.01\"/></body>",
+        hole[0], hole[1]
+    ));
+    x.push_str("</worldbody></mujoco>");
+    let model = MjModel::from_xml_string(&x).unwrap();
+    let mut data = model.make_data();
+    // Free fall to 3 cm below the hole takes ~0.135 s; allow 0.2 s.
+    for _ in 0..100 {
+        data.step();
+        let q = data.qpos();
+        if q[2] < hole[2] - 0.03 {
+            let off = ((q[0] - hole[0]).powi(2) + (q[1] - hole[1]).powi(2)).sqrt();
+            return off < 0.5 * hole_width_m;
+        }
+    }
+    false
+}
+
+#[test]
+fn handle_hole_survives_decomposition() {
+    let (mesh, handle) = mug();
+    let params = LabelParams::default();
+    let d = decompose(&mesh, &params.vhacd).unwrap();
+    assert!(d.pieces.len() >= 3, "{} pieces", d.pieces.len());
+    let h = handle_geometry(&mesh, &handle);
+    eprintln!("hole at {:?}, {} m wide, grip {:?}", h.hole_m, h.hole_width_m, h.grip_m);
+    assert!(h.hole_width_m > 0.01 && h.hole_width_m < 0.06, "hole {} m", h.hole_width_m);
+    let r = 0.2 * h.hole_width_m;
+    assert!(
+        ball_falls_through(&d, h.hole_m, r, h.hole_width_m),
+        "the ball was stopped: the hole is filled"
+    );
+    // The same ball on the mug as one convex hull is stopped: the test can fail.
+    let all: Vec<[f32; 3]> = d.pieces.iter().flat_map(|p| p.vertices_m.clone()).collect();
+    let one = Decomposition {
+        pieces: vec![crate::ConvexPiece {
+            vertices_m: all,
+            triangles: vec![[0, 1, 2]],
+            volume_m3: 1.0,
+        }],
+        mesh_volume_m3: d.mesh_volume_m3,
+    };
+    assert!(
+        !ball_falls_through(&one, h.hole_m, r, h.hole_width_m),
+        "a filled hull let the ball through"
+    );
+}
+
+#[test]
+fn labels_do_not_depend_on_thread_count() {
+    let scene = box_scene();
+    let poses: Vec<Pose> = (0..12)
+        .map(|i| {
+            let a = i as f64 * 0.5;
+            let approach = Vector3::new(0.3 * a.sin(), -1.0, 0.3 * a.cos()).normalize();
+            let closing = approach.cross(&Vector3::z()).normalize();
+            grasp([0.004 * (i as f64 - 6.0), 0.0, 0.002 * i as f64], approach, closing)
+        })
+        .collect();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            poses
+                .par_iter()
+                .map_init(
+                    || scene.make_data().unwrap(),
+                    |d, g| scene.run_trial(d, g, 0.08),
+                )
+                .collect::<Vec<_>>()
+        })
+    };
+    let one = run(1);
+    let two = run(2);
+    assert_eq!(one, two);
+    assert!(one.iter().any(|o| o.success));
+}
+
+fn write(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const GOOD_GRIPPER: &str = r#"<mujoco>
+  <worldbody>
+    <body name="base">
+      <geom type="box" size="0.02 0.05 0.02"/>
+      <body name="left_pad" pos="0.05 -0.03 0"><joint name="l" type="slide" axis="0 1 0"/><geom type="box" size="0.02 0.005 0.01"/></body>
+      <body name="right_pad" pos="0.05 0.03 0"><joint name="r" type="slide" axis="0 -1 0"/><geom type="box" size="0.02 0.005 0.01"/></body>
+    </body>
+  </worldbody>
+  <actuator><position name="fingers" joint="l" ctrlrange="0 0.04"/></actuator>
+</mujoco>"#;
+
+fn adapter(path: std::path::PathBuf) -> UserGripper {
+    UserGripper {
+        mjcf: path,
+        base_body: "base".into(),
+        close_actuator: "fingers".into(),
+        ctrl_open: 0.0,
+        ctrl_closed: 0.04,
+        finger_bodies: ["left_pad".into(), "right_pad".into()],
+        tcp_offset_m: [0.06, 0.0, 0.0],
+    }
+}
+
+#[test]
+fn user_gripper_errors_name_the_file_and_element() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = write(dir.path(), "good.xml", GOOD_GRIPPER);
+    let (_, checked) = adapter(good.clone()).load().unwrap();
+    assert_ne!(checked.finger_bodies[0], checked.finger_bodies[1]);
+
+    // A broken MJCF: MuJoCo's message names the element, ours the file.
+    let bad = write(
+        dir.path(),
+        "broken.xml",
+        &GOOD_GRIPPER.replace("<geom type=\"box\" size=\"0.02 0.05 0.02\"/>", "<geomm type=\"box\"/>"),
+    );
+    let e = adapter(bad.clone()).load().unwrap_err().to_string();
+    assert!(e.contains("broken.xml"), "{e}");
+    assert!(e.contains("geomm"), "{e}");
+
+    // An adapter naming an actuator the file does not have.
+    let mut a = adapter(good.clone());
+    a.close_actuator = "gripper_close".into();
+    let e = a.load().unwrap_err().to_string();
+    assert!(e.contains("good.xml") && e.contains("actuator `gripper_close`"), "{e}");
+
+    // A finger body that does not exist.
+    let mut a = adapter(good.clone());
+    a.finger_bodies[1] = "pad_r".into();
+    let e = a.load().unwrap_err().to_string();
+    assert!(e.contains("body `pad_r`"), "{e}");
+
+    // A closing control outside the actuator's range.
+    let mut a = adapter(good);
+    a.ctrl_closed = 0.5;
+    let e = a.load().unwrap_err().to_string();
+    assert!(e.contains("ctrl_closed") && e.contains("ctrlrange"), "{e}");
+
+    // A missing file.
+    let e = adapter(dir.path().join("nope.xml")).load().unwrap_err().to_string();
+    assert!(e.contains("nope.xml") && e.contains("not found"), "{e}");
+}
