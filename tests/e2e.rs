@@ -1042,24 +1042,31 @@ fn build_samples_grasps_on_every_part_with_contacts_on_that_part() {
             .or_default()
             .push(g);
     }
+    let summaries: BTreeMap<(String, u8), langshape_schema::grasps::GraspPartRecord> =
+        table_files(&out, "grasp_parts")
+            .iter()
+            .flat_map(|p| read_batches(p))
+            .flat_map(|b| langshape_schema::grasps::grasp_parts_from_batch(&b).unwrap())
+            .map(|r| ((r.object_id.clone(), r.part_label), r))
+            .collect();
     for o in &objects {
         for p in o.parts.iter().filter(|p| p.face_count > 0) {
-            let Some(rows) = per_part.get(&(o.object_id.clone(), p.part_label)) else {
-                // A part where no trial succeeded leaves no rows; only the table's slab-like
-                // parts are that hard for a 85 mm gripper, mugs and knives never are.
-                assert_eq!(
-                    o.category, "table",
-                    "no grasps for {} part {}",
-                    o.object_id, p.part_label
-                );
-                continue;
-            };
-            let cap = rows[0].part_trial_cap_reached;
-            if cap {
+            // Every sampled part is on record, grasps or not.
+            let key = (o.object_id.clone(), p.part_label);
+            let summary = &summaries[&key];
+            let rows = per_part.get(&key).map(Vec::as_slice).unwrap_or(&[]);
+            assert_eq!(summary.grasps as usize, rows.len(), "{key:?}");
+            if summary.trial_cap_reached {
                 assert!(rows.len() < 60);
             } else {
                 assert_eq!(rows.len(), 60, "{} part {}", o.object_id, p.part_label);
             }
+            if rows.is_empty() {
+                // Only the table's slab-like parts are that hard for an 85 mm gripper.
+                assert_eq!(o.category, "table", "no grasps for {key:?}");
+                continue;
+            }
+            assert_eq!(rows[0].part_trial_cap_reached, summary.trial_cap_reached);
             let idx: Vec<u32> = rows.iter().map(|g| g.grasp_index).collect();
             assert_eq!(idx, (0..rows.len() as u32).collect::<Vec<_>>());
         }

@@ -51,11 +51,11 @@ impl Step for GraspLabel {
 
     fn params(&self, m: &Manifest) -> serde_json::Value {
         // A user gripper's file content enters the fingerprint, not only its path.
-        let user_gripper_sha256 = m
-            .grasp_label
-            .user_gripper
-            .as_ref()
-            .map(|u| std::fs::read(&u.mjcf).map(|b| crate::writer::sha256_hex(&b)).unwrap_or_default());
+        let user_gripper_sha256 = m.grasp_label.user_gripper.as_ref().map(|u| {
+            std::fs::read(&u.mjcf)
+                .map(|b| crate::writer::sha256_hex(&b))
+                .unwrap_or_default()
+        });
         serde_json::json!({
             "seed": m.build.seed,
             "gripper": m.gripper,
@@ -80,7 +80,10 @@ impl Step for GraspLabel {
         let cache = input.dir.root.join("_cache").join("vhacd");
         let pairs: Vec<_> = objects.iter().zip(labels.iter()).collect();
         let (per_object, quarantined) = map_objects(input, &pairs, |(rec, lab)| {
-            let rows = by_object.get(rec.object_id.as_str()).map(Vec::as_slice).unwrap_or(&[]);
+            let rows = by_object
+                .get(rec.object_id.as_str())
+                .map(Vec::as_slice)
+                .unwrap_or(&[]);
             if rows.is_empty() {
                 return Ok(Vec::new());
             }
@@ -93,15 +96,21 @@ impl Step for GraspLabel {
                     "face labels do not match the mesh; the source changed since label transfer",
                 ));
             }
-            let fail = |e: &dyn std::fmt::Display| quarantine(NAME, &rec.object_id, &rec.mesh_path, e);
+            let fail =
+                |e: &dyn std::fmt::Display| quarantine(NAME, &rec.object_id, &rec.mesh_path, e);
             let (d, _) = cached_decomposition(&cache, &mesh, params).map_err(|e| fail(&e))?;
-            let scene = TrialScene::new(&d, &input.manifest.gripper, params).map_err(|e| fail(&e))?;
+            let scene =
+                TrialScene::new(&d, &input.manifest.gripper, params).map_err(|e| fail(&e))?;
             label_grasps(&scene, rows, params).map_err(|e| fail(&e))
         });
         let objects_done = per_object.len() as u64;
         let rows: Vec<GraspLabelRecord> = per_object.into_iter().flatten().collect();
-        let batch = grasp_labels_to_batch(&rows)
-            .map_err(table_err(input.dir.table("grasp_labels", true, i, n)))?;
+        let batch = grasp_labels_to_batch(&rows).map_err(table_err(input.dir.table(
+            "grasp_labels",
+            true,
+            i,
+            n,
+        )))?;
         Ok(ShardResult {
             tables: vec![batch],
             objects_done,
@@ -121,7 +130,9 @@ pub(crate) fn label_grasps(
         .map_init(
             || scene.make_data(),
             |data, g| {
-                let data = data.as_mut().map_err(|e| langshape_grasp_label::LabelError::Data(e.to_string()))?;
+                let data = data
+                    .as_mut()
+                    .map_err(|e| langshape_grasp_label::LabelError::Data(e.to_string()))?;
                 let pose = pose_from_row_major(&g.object_from_grasp);
                 Ok(scene.run_trial(data, &pose, g.open_width_m))
             },
@@ -193,7 +204,10 @@ pub(crate) fn cached_decomposition(
     let json = serde_json::to_vec(&d).map_err(|e| e.to_string())?;
     // A failed cache write only costs a recomputation next time.
     if let Err(e) = crate::writer::commit_bytes(&path, &json) {
-        tracing::warn!("could not cache the decomposition at {}: {e}", path.display());
+        tracing::warn!(
+            "could not cache the decomposition at {}: {e}",
+            path.display()
+        );
     }
     Ok((d, true))
 }

@@ -6,7 +6,9 @@ use std::collections::BTreeMap;
 
 use arrow::array::{Array, FixedSizeListArray, Float64Array, StringArray, UInt16Array};
 use langshape_geometry::{Pose, pose_from_row_major};
-use langshape_schema::grasps::{GraspRecord, grasps_to_batch};
+use langshape_schema::grasps::{
+    GraspPartRecord, GraspRecord, grasp_parts_to_batch, grasps_to_batch,
+};
 use langshape_schema::tables::{TableError, mesh_labels_from_batch, objects_from_batch};
 
 use super::label_transfer::load_scaled;
@@ -33,10 +35,16 @@ impl Step for GraspSample {
     }
 
     fn outputs(&self) -> &'static [TableSpec] {
-        &[TableSpec {
-            name: "grasps",
-            public: true,
-        }]
+        &[
+            TableSpec {
+                name: "grasps",
+                public: true,
+            },
+            TableSpec {
+                name: "grasp_parts",
+                public: true,
+            },
+        ]
     }
 
     fn params(&self, m: &Manifest) -> serde_json::Value {
@@ -95,17 +103,42 @@ impl Step for GraspSample {
                 &rec.object_id,
             )
             .map_err(|e| quarantine(NAME, &rec.object_id, &rec.mesh_path, e))?;
-            Ok(grasps
-                .into_iter()
-                .flat_map(|p| p.grasps)
-                .collect::<Vec<GraspRecord>>())
+            let summary: Vec<GraspPartRecord> = grasps
+                .iter()
+                .map(|p| GraspPartRecord {
+                    object_id: rec.object_id.clone(),
+                    part_label: p.part_label,
+                    grasps: p.grasps.len() as u32,
+                    trials: p.trials,
+                    trial_cap_reached: p.trial_cap_reached,
+                    rejected_no_far_contact: p.rejected.no_far_contact,
+                    rejected_other_part: p.rejected.other_part,
+                    rejected_too_thick: p.rejected.too_thick,
+                    rejected_too_close: p.rejected.too_close,
+                    rejected_outside_cone: p.rejected.outside_cone,
+                    rejected_no_free_approach: p.rejected.no_free_approach,
+                    approaches_colliding: p.rejected.approach_collides,
+                    approaches_inside: p.rejected.approach_inside,
+                })
+                .collect();
+            let rows: Vec<GraspRecord> = grasps.into_iter().flat_map(|p| p.grasps).collect();
+            Ok((rows, summary))
         });
         let objects_done = per_object.len() as u64;
-        let rows: Vec<GraspRecord> = per_object.into_iter().flatten().collect();
+        let (rows, parts): (Vec<Vec<GraspRecord>>, Vec<Vec<GraspPartRecord>>) =
+            per_object.into_iter().unzip();
+        let rows: Vec<GraspRecord> = rows.into_iter().flatten().collect();
+        let parts: Vec<GraspPartRecord> = parts.into_iter().flatten().collect();
         let batch =
             grasps_to_batch(&rows).map_err(table_err(input.dir.table("grasps", true, i, n)))?;
+        let parts_batch = grasp_parts_to_batch(&parts).map_err(table_err(input.dir.table(
+            "grasp_parts",
+            true,
+            i,
+            n,
+        )))?;
         Ok(ShardResult {
-            tables: vec![batch],
+            tables: vec![batch, parts_batch],
             objects_done,
             quarantined,
         })

@@ -53,7 +53,9 @@ fn hull_volume_m3(vertices: &[[f32; 3]], triangles: &[[u32; 3]]) -> f64 {
 /// Decomposes `mesh` (object frame, metres) into convex pieces.
 pub fn decompose(mesh: &Mesh, p: &VhacdParams) -> Result<Decomposition, LabelError> {
     if mesh.triangles.is_empty() {
-        return Err(LabelError::Decomposition("the mesh has no triangles".into()));
+        return Err(LabelError::Decomposition(
+            "the mesh has no triangles".into(),
+        ));
     }
     let points: Vec<Vector> = mesh
         .vertices

@@ -129,7 +129,11 @@ impl LabelParams {
     /// Checks every field, naming the first bad one (`grasp_label.<field>`).
     pub fn validate(&self) -> Result<(), LabelError> {
         let v = &self.vhacd;
-        check("vhacd.resolution", (8..=256).contains(&v.resolution), v.resolution)?;
+        check(
+            "vhacd.resolution",
+            (8..=256).contains(&v.resolution),
+            v.resolution,
+        )?;
         check(
             "vhacd.concavity",
             v.concavity.is_finite() && v.concavity > 0.0 && v.concavity < 1.0,
@@ -145,7 +149,11 @@ impl LabelParams {
             (4..=1000).contains(&v.max_hull_vertices),
             v.max_hull_vertices,
         )?;
-        check("vhacd.plane_downsampling", v.plane_downsampling >= 1, v.plane_downsampling)?;
+        check(
+            "vhacd.plane_downsampling",
+            v.plane_downsampling >= 1,
+            v.plane_downsampling,
+        )?;
         check(
             "vhacd.convex_hull_downsampling",
             v.convex_hull_downsampling >= 1,
@@ -156,9 +164,17 @@ impl LabelParams {
             pos(self.density_kg_m3) && self.density_kg_m3 < 25_000.0,
             self.density_kg_m3,
         )?;
-        check("friction", pos(self.friction) && self.friction <= 5.0, self.friction)?;
+        check(
+            "friction",
+            pos(self.friction) && self.friction <= 5.0,
+            self.friction,
+        )?;
         let t = &self.trial;
-        check("trial.timestep_s", pos(t.timestep_s) && t.timestep_s <= 0.01, t.timestep_s)?;
+        check(
+            "trial.timestep_s",
+            pos(t.timestep_s) && t.timestep_s <= 0.01,
+            t.timestep_s,
+        )?;
         for (field, value) in [
             ("trial.pre_grasp_offset_m", t.pre_grasp_offset_m),
             ("trial.approach_time_s", t.approach_time_s),

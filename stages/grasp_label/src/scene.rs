@@ -12,8 +12,8 @@ use std::fmt::Write as _;
 
 use langshape_geometry::gripper::GripperConfig;
 use mujoco_rs::prelude::*;
-use parry3d::math::Vector;
 use parry3d::mass_properties::MassProperties;
+use parry3d::math::Vector;
 
 use crate::decompose::Decomposition;
 use crate::error::LabelError;
@@ -66,8 +66,8 @@ fn fmt_v(v: [f64; 3]) -> String {
 }
 
 /// Object body mass properties: hull geometry for the centre of mass and inertia shape,
-/// scaled to `mass_kg`.
-fn object_inertial(d: &Decomposition, mass_kg: f64) -> Option<([f64; 3], [f64; 4], [f64; 3])> {
+/// scaled to `mass_kg`; the pieces' bounding box when the hulls give no usable inertia.
+fn object_inertial(d: &Decomposition, mass_kg: f64) -> ([f64; 3], [f64; 4], [f64; 3]) {
     let mut total: Option<MassProperties> = None;
     for p in &d.pieces {
         let verts: Vec<Vector> = p
@@ -84,23 +84,38 @@ fn object_inertial(d: &Decomposition, mass_kg: f64) -> Option<([f64; 3], [f64; 4
             None => mp,
         });
     }
-    let t = total?;
-    let scale = mass_kg / t.mass() as f64;
-    let c = t.local_com;
-    let q = t.principal_inertia_local_frame;
-    let i = t.principal_inertia();
-    // Floor the inertia: a needle-like piece set must not make MuJoCo's solver stiff.
+    // Floor the inertia: a needle-like object must not make MuJoCo's solver stiff (nor fall
+    // under mjMINVAL).
     let floor = mass_kg * 1e-6;
-    let inertia = [
-        (i.x as f64 * scale).max(floor),
-        (i.y as f64 * scale).max(floor),
-        (i.z as f64 * scale).max(floor),
-    ];
-    Some((
-        [c.x as f64, c.y as f64, c.z as f64],
-        [q.w as f64, q.x as f64, q.y as f64, q.z as f64],
-        inertia,
-    ))
+    if let Some(t) = total {
+        let scale = mass_kg / t.mass() as f64;
+        let c = t.local_com;
+        let q = t.principal_inertia_local_frame;
+        let i = t.principal_inertia();
+        let inertia = [i.x as f64 * scale, i.y as f64 * scale, i.z as f64 * scale];
+        let com = [c.x as f64, c.y as f64, c.z as f64];
+        let quat = [q.w as f64, q.x as f64, q.y as f64, q.z as f64];
+        if inertia.iter().chain(&com).chain(&quat).all(|v| v.is_finite()) {
+            return (com, quat, inertia.map(|v| v.max(floor)));
+        }
+    }
+    let bb = langshape_geometry::Aabb3::from_points(
+        d.pieces
+            .iter()
+            .flat_map(|p| p.vertices_m.iter())
+            .map(|v| [v[0] as f64, v[1] as f64, v[2] as f64]),
+    );
+    let [ex, ey, ez] = bb.extents();
+    let k = mass_kg / 12.0;
+    (
+        bb.center(),
+        [1.0, 0.0, 0.0, 0.0],
+        [
+            (k * (ey * ey + ez * ez)).max(floor),
+            (k * (ex * ex + ez * ez)).max(floor),
+            (k * (ex * ex + ey * ey)).max(floor),
+        ],
+    )
 }
 
 /// MJCF of the scene with the default gripper (exposed for debugging and tests).
@@ -109,9 +124,13 @@ pub fn scene_xml(
     gripper: &GripperConfig,
     params: &LabelParams,
 ) -> Result<(String, f64), LabelError> {
-    let mass_kg = (d.mesh_volume_m3 * params.density_kg_m3).max(MIN_OBJECT_MASS_KG);
-    let (com, quat, inertia) = object_inertial(d, mass_kg)
-        .ok_or_else(|| LabelError::Decomposition("no piece has a positive volume".into()))?;
+    let mass_kg = d.mesh_volume_m3 * params.density_kg_m3;
+    let mass_kg = if mass_kg.is_finite() {
+        mass_kg.max(MIN_OBJECT_MASS_KG)
+    } else {
+        MIN_OBJECT_MASS_KG
+    };
+    let (com, quat, inertia) = object_inertial(d, mass_kg);
     let t = &params.trial;
     let mu = params.friction;
     let mut x = String::with_capacity(64 * 1024);
@@ -147,7 +166,11 @@ pub fn scene_xml(
         let v = b.grasp_from_box.translation.vector;
         [v.x, v.y, v.z]
     };
-    let geom_box = |x: &mut String, name: &str, b: &langshape_geometry::gripper::GripperBox, at_origin: bool, mass: f64| {
+    let geom_box = |x: &mut String,
+                    name: &str,
+                    b: &langshape_geometry::gripper::GripperBox,
+                    at_origin: bool,
+                    mass: f64| {
         let p = if at_origin { [0.0; 3] } else { pos(b) };
         w(
             x,
@@ -230,14 +253,13 @@ impl TrialScene {
         gripper: &GripperConfig,
         params: &LabelParams,
     ) -> Result<Self, LabelError> {
-        gripper
-            .validate()
-            .map_err(|e| LabelError::Param {
-                field: "gripper",
-                problem: e.to_string(),
-            })?;
+        gripper.validate().map_err(|e| LabelError::Param {
+            field: "gripper",
+            problem: e.to_string(),
+        })?;
         let (xml, mass_kg) = scene_xml(d, gripper, params)?;
-        let model = MjModel::from_xml_string(&xml).map_err(|e| LabelError::Compile(format!("{e:?}")))?;
+        let model =
+            MjModel::from_xml_string(&xml).map_err(|e| LabelError::Compile(format!("{e:?}")))?;
         let body = |n| id_of(&model, MjtObjBase::mjOBJ_BODY, n);
         let joint = |n| id_of(&model, MjtObjBase::mjOBJ_JOINT, n);
         let geom = |n| id_of(&model, MjtObjBase::mjOBJ_GEOM, n);

@@ -91,7 +91,11 @@ fn finger_inside_the_box_is_initial_penetration() {
     let mut data = scene.make_data().unwrap();
     // Opening narrower than the box: the pads start inside it.
     let out = scene.run_trial(&mut data, &top_down([0.0, 0.0, 0.0]), 0.03);
-    assert_eq!(out.failure, Some(FailureReason::InitialPenetration), "{out:?}");
+    assert_eq!(
+        out.failure,
+        Some(FailureReason::InitialPenetration),
+        "{out:?}"
+    );
 }
 
 /// A procedural mug at tabletop size (longest side 0.12 m) and its handle's face mask.
@@ -174,10 +178,13 @@ fn mug_handle_grasp_succeeds() {
 
 /// Drops a small ball onto static pieces above the handle hole; true when it falls straight
 /// through (below the hole within free-fall time plus a margin, still over the hole).
-fn ball_falls_through(pieces: &Decomposition, hole: [f64; 3], radius_m: f64, hole_width_m: f64) -> bool {
-    let mut x = String::from(
-        "<mujoco><option timestep=\"0.002\" gravity=\"0 0 -9.81\"/><asset>",
-    );
+fn ball_falls_through(
+    pieces: &Decomposition,
+    hole: [f64; 3],
+    radius_m: f64,
+    hole_width_m: f64,
+) -> bool {
+    let mut x = String::from("<mujoco><option timestep=\"0.002\" gravity=\"0 0 -9.81\"/><asset>");
     for (k, p) in pieces.pieces.iter().enumerate() {
         x.push_str(&format!("<mesh name=\"m{k}\" vertex=\""));
         for v in &p.vertices_m {
@@ -216,8 +223,15 @@ fn handle_hole_survives_decomposition() {
     let d = decompose(&mesh, &params.vhacd).unwrap();
     assert!(d.pieces.len() >= 3, "{} pieces", d.pieces.len());
     let h = handle_geometry(&mesh, &handle);
-    eprintln!("hole at {:?}, {} m wide, grip {:?}", h.hole_m, h.hole_width_m, h.grip_m);
-    assert!(h.hole_width_m > 0.01 && h.hole_width_m < 0.06, "hole {} m", h.hole_width_m);
+    eprintln!(
+        "hole at {:?}, {} m wide, grip {:?}",
+        h.hole_m, h.hole_width_m, h.grip_m
+    );
+    assert!(
+        h.hole_width_m > 0.01 && h.hole_width_m < 0.06,
+        "hole {} m",
+        h.hole_width_m
+    );
     let r = 0.2 * h.hole_width_m;
     assert!(
         ball_falls_through(&d, h.hole_m, r, h.hole_width_m),
@@ -247,7 +261,11 @@ fn labels_do_not_depend_on_thread_count() {
             let a = i as f64 * 0.5;
             let approach = Vector3::new(0.3 * a.sin(), -1.0, 0.3 * a.cos()).normalize();
             let closing = approach.cross(&Vector3::z()).normalize();
-            grasp([0.004 * (i as f64 - 6.0), 0.0, 0.002 * i as f64], approach, closing)
+            grasp(
+                [0.004 * (i as f64 - 6.0), 0.0, 0.002 * i as f64],
+                approach,
+                closing,
+            )
         })
         .collect();
     let run = |threads: usize| {
@@ -311,7 +329,10 @@ fn user_gripper_errors_name_the_file_and_element() {
     let bad = write(
         dir.path(),
         "broken.xml",
-        &GOOD_GRIPPER.replace("<geom type=\"box\" size=\"0.02 0.05 0.02\"/>", "<geomm type=\"box\"/>"),
+        &GOOD_GRIPPER.replace(
+            "<geom type=\"box\" size=\"0.02 0.05 0.02\"/>",
+            "<geomm type=\"box\"/>",
+        ),
     );
     let e = adapter(bad.clone()).load().unwrap_err().to_string();
     assert!(e.contains("broken.xml"), "{e}");
@@ -321,7 +342,10 @@ fn user_gripper_errors_name_the_file_and_element() {
     let mut a = adapter(good.clone());
     a.close_actuator = "gripper_close".into();
     let e = a.load().unwrap_err().to_string();
-    assert!(e.contains("good.xml") && e.contains("actuator `gripper_close`"), "{e}");
+    assert!(
+        e.contains("good.xml") && e.contains("actuator `gripper_close`"),
+        "{e}"
+    );
 
     // A finger body that does not exist.
     let mut a = adapter(good.clone());
@@ -336,6 +360,9 @@ fn user_gripper_errors_name_the_file_and_element() {
     assert!(e.contains("ctrl_closed") && e.contains("ctrlrange"), "{e}");
 
     // A missing file.
-    let e = adapter(dir.path().join("nope.xml")).load().unwrap_err().to_string();
+    let e = adapter(dir.path().join("nope.xml"))
+        .load()
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("nope.xml") && e.contains("not found"), "{e}");
 }

@@ -170,7 +170,9 @@ impl TrialScene {
         let q_open = 0.5 * (g.max_opening_m - open_w);
         let approach = object_from_grasp.rotation * Vector3::x();
         let pre = Isometry3::from_parts(
-            Translation3::from(object_from_grasp.translation.vector - approach * t.pre_grasp_offset_m),
+            Translation3::from(
+                object_from_grasp.translation.vector - approach * t.pre_grasp_offset_m,
+            ),
             object_from_grasp.rotation,
         );
         let set_palm = |d: &mut Data<'_>, pose: &Pose| {
@@ -200,7 +202,11 @@ impl TrialScene {
         let mass = self.mass_kg;
         let support = |d: &mut Data<'_>, on: bool| {
             // Holds the object against gravity until the lift, as a table would.
-            let f = if on { UP * (mass * 9.81) } else { Vector3::zeros() };
+            let f = if on {
+                UP * (mass * 9.81)
+            } else {
+                Vector3::zeros()
+            };
             d.xfrc_applied_mut()[ids.object_body] = [f.x, f.y, f.z, 0.0, 0.0, 0.0];
         };
         support(data, true);
@@ -284,7 +290,11 @@ impl TrialScene {
                 object_from_grasp.lerp_slerp(&lifted, smoothstep(i as f64 / n_lift as f64))
             } else if i <= n_lift + 2 * n_shake {
                 let j = i - n_lift;
-                let (axis, j) = if j <= n_shake { (axes[0], j) } else { (axes[1], j - n_shake) };
+                let (axis, j) = if j <= n_shake {
+                    (axes[0], j)
+                } else {
+                    (axes[1], j - n_shake)
+                };
                 let ang = t.shake_amplitude_rad
                     * (std::f64::consts::TAU * (j as f64 * dt) / t.shake_period_s).sin();
                 let r = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), ang);

@@ -52,7 +52,10 @@ impl UserGripper {
             return Err(self.err("ctrl_open/ctrl_closed", "must be finite numbers"));
         }
         if self.ctrl_open == self.ctrl_closed {
-            return Err(self.err("ctrl_open/ctrl_closed", "open and closed controls are equal"));
+            return Err(self.err(
+                "ctrl_open/ctrl_closed",
+                "open and closed controls are equal",
+            ));
         }
         if self.finger_bodies[0] == self.finger_bodies[1] {
             return Err(self.err(
@@ -60,7 +63,11 @@ impl UserGripper {
                 "the two finger bodies must differ",
             ));
         }
-        if self.tcp_offset_m.iter().any(|v| !v.is_finite() || v.abs() > 1.0) {
+        if self
+            .tcp_offset_m
+            .iter()
+            .any(|v| !v.is_finite() || v.abs() > 1.0)
+        {
             return Err(self.err("tcp_offset_m", "must be finite and within 1 m"));
         }
         Ok(())
@@ -94,7 +101,10 @@ impl UserGripper {
         ];
         if model.actuator_ctrllimited()[close_actuator] {
             let [lo, hi] = model.actuator_ctrlrange()[close_actuator];
-            for (key, v) in [("ctrl_open", self.ctrl_open), ("ctrl_closed", self.ctrl_closed)] {
+            for (key, v) in [
+                ("ctrl_open", self.ctrl_open),
+                ("ctrl_closed", self.ctrl_closed),
+            ] {
                 if v < lo || v > hi {
                     return Err(self.err(
                         format!("actuator `{}` ({key})", self.close_actuator),

@@ -354,3 +354,160 @@ mod tests {
         assert!(grasps_from_batch(&batch).unwrap().is_empty());
     }
 }
+
+/// One row of `grasp_parts`: the sampler's outcome for one (object, part), written for every
+/// part sampled, so a part that reached the trial cap with few or no grasps is on record.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GraspPartRecord {
+    pub object_id: String,
+    pub part_label: u8,
+    /// Grasps kept (at most `grasps_per_part`).
+    pub grasps: u32,
+    /// Trials (sampled surface points) spent on the part.
+    pub trials: u32,
+    /// Whether sampling stopped at the trial cap rather than at `grasps_per_part`.
+    pub trial_cap_reached: bool,
+    /// Trials rejected by reason (see the sampler's `Rejections`).
+    pub rejected_no_far_contact: u32,
+    pub rejected_other_part: u32,
+    pub rejected_too_thick: u32,
+    pub rejected_too_close: u32,
+    pub rejected_outside_cone: u32,
+    pub rejected_no_free_approach: u32,
+    /// Approaches (not trials) rejected for a collision, or a gripper box inside the object.
+    pub approaches_colliding: u32,
+    pub approaches_inside: u32,
+}
+
+const PART_U32_COLUMNS: [&str; 10] = [
+    "grasps",
+    "trials",
+    "rejected_no_far_contact",
+    "rejected_other_part",
+    "rejected_too_thick",
+    "rejected_too_close",
+    "rejected_outside_cone",
+    "rejected_no_free_approach",
+    "approaches_colliding",
+    "approaches_inside",
+];
+
+fn part_u32s(r: &GraspPartRecord) -> [u32; 10] {
+    [
+        r.grasps,
+        r.trials,
+        r.rejected_no_far_contact,
+        r.rejected_other_part,
+        r.rejected_too_thick,
+        r.rejected_too_close,
+        r.rejected_outside_cone,
+        r.rejected_no_free_approach,
+        r.approaches_colliding,
+        r.approaches_inside,
+    ]
+}
+
+pub fn grasp_parts_schema() -> SchemaRef {
+    let mut fields = vec![
+        f("object_id", DataType::Utf8, false),
+        f("part_label", DataType::UInt8, false),
+        f("trial_cap_reached", DataType::Boolean, false),
+    ];
+    fields.extend(
+        PART_U32_COLUMNS
+            .iter()
+            .map(|c| f(c, DataType::UInt32, false)),
+    );
+    Arc::new(Schema::new(fields))
+}
+
+pub fn grasp_parts_to_batch(rows: &[GraspPartRecord]) -> Result<RecordBatch, TableError> {
+    let mut columns: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from_iter_values(
+            rows.iter().map(|r| r.object_id.as_str()),
+        )),
+        Arc::new(UInt8Array::from_iter_values(
+            rows.iter().map(|r| r.part_label),
+        )),
+        Arc::new(BooleanArray::from_iter(
+            rows.iter().map(|r| Some(r.trial_cap_reached)),
+        )),
+    ];
+    for k in 0..PART_U32_COLUMNS.len() {
+        columns.push(Arc::new(UInt32Array::from_iter_values(
+            rows.iter().map(|r| part_u32s(r)[k]),
+        )));
+    }
+    Ok(RecordBatch::try_new(grasp_parts_schema(), columns)?)
+}
+
+pub fn grasp_parts_from_batch(b: &RecordBatch) -> Result<Vec<GraspPartRecord>, TableError> {
+    let ids = col::<StringArray>(b, "object_id", "utf8")?;
+    let labels = col::<UInt8Array>(b, "part_label", "uint8")?;
+    let cap = col::<BooleanArray>(b, "trial_cap_reached", "bool")?;
+    let mut u = Vec::with_capacity(PART_U32_COLUMNS.len());
+    for c in PART_U32_COLUMNS {
+        u.push(col::<UInt32Array>(b, c, "uint32")?);
+    }
+    Ok((0..b.num_rows())
+        .map(|i| GraspPartRecord {
+            object_id: ids.value(i).to_string(),
+            part_label: labels.value(i),
+            trial_cap_reached: cap.value(i),
+            grasps: u[0].value(i),
+            trials: u[1].value(i),
+            rejected_no_far_contact: u[2].value(i),
+            rejected_other_part: u[3].value(i),
+            rejected_too_thick: u[4].value(i),
+            rejected_too_close: u[5].value(i),
+            rejected_outside_cone: u[6].value(i),
+            rejected_no_free_approach: u[7].value(i),
+            approaches_colliding: u[8].value(i),
+            approaches_inside: u[9].value(i),
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod grasp_parts_tests {
+    use super::*;
+
+    #[test]
+    fn grasp_parts_round_trip() {
+        let rows = vec![
+            GraspPartRecord {
+                object_id: "04379243/x".into(),
+                part_label: 49,
+                grasps: 0,
+                trials: 3000,
+                trial_cap_reached: true,
+                rejected_no_far_contact: 1,
+                rejected_other_part: 2,
+                rejected_too_thick: 3,
+                rejected_too_close: 4,
+                rejected_outside_cone: 5,
+                rejected_no_free_approach: 6,
+                approaches_colliding: 7,
+                approaches_inside: 8,
+            },
+            GraspPartRecord {
+                object_id: "04379243/x".into(),
+                part_label: 47,
+                grasps: 60,
+                trials: 90,
+                trial_cap_reached: false,
+                rejected_no_far_contact: 0,
+                rejected_other_part: 0,
+                rejected_too_thick: 0,
+                rejected_too_close: 0,
+                rejected_outside_cone: 30,
+                rejected_no_free_approach: 0,
+                approaches_colliding: 0,
+                approaches_inside: 0,
+            },
+        ];
+        let b = grasp_parts_to_batch(&rows).unwrap();
+        assert_eq!(b.schema(), grasp_parts_schema());
+        assert_eq!(grasp_parts_from_batch(&b).unwrap(), rows);
+    }
+}
