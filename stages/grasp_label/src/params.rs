@@ -62,6 +62,12 @@ pub struct TrialParams {
     /// A contact deeper than this at the grasp pose with open fingers is an initial
     /// penetration (the sampler should have rejected it).
     pub penetration_tolerance_m: f64,
+    /// Torsional friction of the pads (MuJoCo condim 4; a contact-patch radius, metres):
+    /// resists the object pivoting about the closing axis under its own weight.
+    pub torsional_friction_m: f64,
+    /// MuJoCo's multi-point convex collision (`multiccd`): flat pad-on-face contacts get
+    /// several points instead of one, so the object cannot pivot on a single point.
+    pub multi_point_contacts: bool,
 }
 
 impl Default for TrialParams {
@@ -79,7 +85,9 @@ impl Default for TrialParams {
             shake_cycles: 1,
             hold_time_s: 0.06,
             drop_distance_m: 0.03,
-            penetration_tolerance_m: 0.002,
+            penetration_tolerance_m: 0.003,
+            torsional_friction_m: 0.01,
+            multi_point_contacts: true,
         }
     }
 }
@@ -185,6 +193,7 @@ impl LabelParams {
             ("trial.shake_period_s", t.shake_period_s),
             ("trial.drop_distance_m", t.drop_distance_m),
             ("trial.penetration_tolerance_m", t.penetration_tolerance_m),
+            ("trial.torsional_friction_m", t.torsional_friction_m),
         ] {
             check(field, pos(value), value)?;
         }

@@ -133,6 +133,7 @@ pub fn scene_xml(
     let (com, quat, inertia) = object_inertial(d, mass_kg);
     let t = &params.trial;
     let mu = params.friction;
+    let tor = t.torsional_friction_m;
     let mut x = String::with_capacity(64 * 1024);
     let w = |x: &mut String, s: std::fmt::Arguments| {
         let _ = x.write_fmt(s);
@@ -141,9 +142,11 @@ pub fn scene_xml(
         &mut x,
         format_args!(
             "<mujoco model=\"grasp_trial\">\n<compiler angle=\"radian\" autolimits=\"true\"/>\n\
-             <option timestep=\"{}\" gravity=\"0 -9.81 0\" integrator=\"implicitfast\" cone=\"elliptic\"/>\n\
+             <option timestep=\"{}\" gravity=\"0 -9.81 0\" integrator=\"implicitfast\" cone=\"elliptic\">\
+             <flag multiccd=\"{}\"/></option>\n\
              <default><geom solref=\"0.004 1\" solimp=\"0.95 0.99 0.001\"/></default>\n<asset>\n",
-            t.timestep_s
+            t.timestep_s,
+            if t.multi_point_contacts { "enable" } else { "disable" }
         ),
     );
     for (k, p) in d.pieces.iter().enumerate() {
@@ -177,7 +180,7 @@ pub fn scene_xml(
             format_args!(
                 "<geom name=\"{name}\" type=\"box\" size=\"{}\" pos=\"{}\" mass=\"{mass}\" \
                  contype=\"{GRIPPER_CONTYPE}\" conaffinity=\"{OBJECT_CONTYPE}\" condim=\"4\" \
-                 friction=\"{mu} 0.005 0.0001\"/>\n",
+                 friction=\"{mu} {tor} 0.0001\"/>\n",
                 fmt_v(b.half_extents_m),
                 fmt_v(p)
             ),
@@ -217,7 +220,7 @@ pub fn scene_xml(
             &mut x,
             format_args!(
                 "<geom name=\"piece{k}\" type=\"mesh\" mesh=\"piece{k}\" contype=\"{OBJECT_CONTYPE}\" \
-                 conaffinity=\"{GRIPPER_CONTYPE}\" condim=\"4\" friction=\"{mu} 0.005 0.0001\"/>\n"
+                 conaffinity=\"{GRIPPER_CONTYPE}\" condim=\"4\" friction=\"{mu} {tor} 0.0001\"/>\n"
             ),
         );
     }
