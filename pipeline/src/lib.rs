@@ -6,5 +6,6 @@ pub mod catalog;
 pub mod commands;
 pub mod engine;
 pub mod manifest;
+pub mod scale_out;
 pub mod steps;
 pub mod writer;

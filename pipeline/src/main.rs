@@ -1,4 +1,5 @@
-//! The `langshape` command line: build, plan, status, finalize, source generate, bench.
+//! The `langshape` command line: build, plan, status, finalize, slurm, k8s, source generate,
+//! bench.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -7,6 +8,8 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use langshape::commands;
 use langshape::engine::executor::BuildOptions;
+use langshape::manifest::Manifest;
+use langshape::scale_out;
 
 /// Build LangSHAPE-style datasets (part-labelled point clouds in a table scene) from
 /// part-annotated meshes: ShapeNet, your own OBJ folders, or the embedded procedural source.
@@ -39,12 +42,14 @@ enum Command {
         /// Worker threads (default: all cores). Output bytes do not depend on it.
         #[arg(long)]
         threads: Option<usize>,
-        /// This worker's rank, for a build split over N machines sharing one --out folder.
-        #[arg(long, default_value_t = 0, requires = "world_size")]
-        rank: u32,
-        /// Number of workers; each takes shards i with i % N == rank. Run `finalize` after all.
-        #[arg(long, default_value_t = 1)]
-        world_size: u32,
+        /// This worker's rank, for a build split over N machines sharing one --out folder
+        /// (default: $SLURM_ARRAY_TASK_ID or $JOB_COMPLETION_INDEX, else 0).
+        #[arg(long)]
+        rank: Option<u32>,
+        /// Number of workers; each takes shards i with i % N == rank. Run `finalize` after all
+        /// (default: $SLURM_ARRAY_TASK_COUNT or $LANGSHAPE_WORLD_SIZE, else 1).
+        #[arg(long)]
+        world_size: Option<u32>,
         /// No progress bars, only errors and the summary.
         #[arg(long, short)]
         quiet: bool,
@@ -70,6 +75,66 @@ enum Command {
     },
     /// Check that every stage is complete and write dataset.json (after multi-rank builds).
     Finalize { dir: PathBuf },
+    /// Write (and with --submit, submit) a Slurm job array of N build ranks plus the
+    /// dependent finalize job, into DIR/_state/slurm/.
+    Slurm {
+        manifest: PathBuf,
+        /// The shared output folder every rank writes into.
+        #[arg(long)]
+        out: PathBuf,
+        /// Array tasks (ranks); at most the manifest's build.shards.
+        #[arg(long)]
+        workers: u32,
+        #[arg(long)]
+        partition: Option<String>,
+        /// CPUs per task (also the build's --threads; default 1).
+        #[arg(long)]
+        cpus_per_task: Option<u32>,
+        /// Memory per task, sbatch syntax (e.g. 8G).
+        #[arg(long)]
+        mem: Option<String>,
+        /// Time limit per task, sbatch syntax (e.g. 04:00:00).
+        #[arg(long)]
+        time: Option<String>,
+        /// The langshape binary the jobs run (default: this one).
+        #[arg(long)]
+        binary: Option<PathBuf>,
+        /// Submit with `sbatch --parsable`: the array, then finalize with afterok on it.
+        #[arg(long)]
+        submit: bool,
+    },
+    /// Write a Kubernetes Indexed Job of N build pods plus the finalize Job (YAML, to stdout
+    /// or --write FILE); apply with `kubectl apply -f`.
+    K8s {
+        manifest: PathBuf,
+        /// The build folder as the pods see it, on the shared volume (absolute).
+        #[arg(long)]
+        out: String,
+        /// Pods (ranks); at most the manifest's build.shards.
+        #[arg(long)]
+        workers: u32,
+        /// Container image holding the langshape binary.
+        #[arg(long, default_value = "langshape:latest")]
+        image: String,
+        /// Path of the binary inside the image.
+        #[arg(long, default_value = "/usr/local/bin/langshape")]
+        binary: String,
+        /// ReadWriteMany PersistentVolumeClaim of the shared output root.
+        #[arg(long, default_value = "langshape-data")]
+        pvc: String,
+        /// Where the pods mount the claim.
+        #[arg(long, default_value = "/data")]
+        mount: String,
+        /// CPU request per pod (a whole number also sets the build's --threads).
+        #[arg(long)]
+        cpu: Option<String>,
+        /// Memory request per pod (e.g. 8Gi).
+        #[arg(long)]
+        memory: Option<String>,
+        /// Write the YAML to this file instead of stdout.
+        #[arg(long)]
+        write: Option<PathBuf>,
+    },
     /// Work with sources.
     Source {
         #[command(subcommand)]
@@ -137,6 +202,11 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                 langshape::steps::language::dry_run(&manifest, &out)?;
                 return Ok(ExitCode::SUCCESS);
             }
+            let ranks = scale_out::resolve_ranks(rank, world_size, &|k| std::env::var(k).ok())?;
+            for note in &ranks.overridden {
+                tracing::warn!("{note}");
+            }
+            let (rank, world_size) = (ranks.rank, ranks.world_size);
             let opts = BuildOptions {
                 threads,
                 rank,
@@ -213,6 +283,92 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Finalize { dir } => {
             commands::finalize(&dir)?;
             println!("dataset written: {}", dir.join("dataset.json").display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Slurm {
+            manifest,
+            out,
+            workers,
+            partition,
+            cpus_per_task,
+            mem,
+            time,
+            binary,
+            submit,
+        } => {
+            let m = Manifest::load(&manifest)?;
+            let abs = |p: &std::path::Path| std::path::absolute(p);
+            let binary = match binary {
+                Some(b) => b,
+                None => std::env::current_exe().context("locating this binary")?,
+            };
+            let spec = scale_out::SlurmSpec {
+                binary: abs(&binary)?,
+                manifest: abs(&manifest)?,
+                out: abs(&out)?,
+                name: m.build.name.clone(),
+                workers,
+                shards: m.build.shards,
+                partition,
+                cpus_per_task,
+                mem,
+                time,
+            };
+            let files = scale_out::slurm_files(&spec)?;
+            let dir = scale_out::write_slurm_files(&spec.out, &files)?;
+            println!(
+                "wrote {0}/build.sbatch ({workers} tasks), {0}/finalize.sbatch, {0}/submit.sh",
+                dir.display()
+            );
+            if submit {
+                let (array, fin) = scale_out::submit_slurm(&dir)?;
+                println!(
+                    "submitted build array job {array} and finalize job {fin} (afterok:{array})"
+                );
+            } else {
+                println!("submit with: bash {}/submit.sh", dir.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::K8s {
+            manifest,
+            out,
+            workers,
+            image,
+            binary,
+            pvc,
+            mount,
+            cpu,
+            memory,
+            write,
+        } => {
+            let m = Manifest::load(&manifest)?;
+            let text = std::fs::read_to_string(&manifest)
+                .with_context(|| format!("reading {}", manifest.display()))?;
+            let yaml = scale_out::k8s_yaml(&scale_out::K8sSpec {
+                name: m.build.name.clone(),
+                manifest_text: text,
+                out,
+                workers,
+                shards: m.build.shards,
+                image,
+                binary,
+                pvc,
+                mount,
+                cpu,
+                memory,
+            })?;
+            match write {
+                Some(p) => {
+                    std::fs::write(&p, yaml).with_context(|| format!("writing {}", p.display()))?;
+                    eprintln!(
+                        "wrote {}; apply with: kubectl apply -f {}",
+                        p.display(),
+                        p.display()
+                    );
+                }
+                None => print!("{yaml}"),
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Source {

@@ -7,6 +7,7 @@ pub mod mesh;
 pub mod parry_bridge;
 pub mod rng;
 pub mod sample;
+pub mod shapes;
 
 pub use frames::{Pose, Similarity, pose_from_row_major, pose_to_row_major};
 pub use mesh::{Aabb3, Mesh, MeshError, MeshStats};

@@ -95,7 +95,12 @@ fn object_inertial(d: &Decomposition, mass_kg: f64) -> ([f64; 3], [f64; 4], [f64
         let inertia = [i.x as f64 * scale, i.y as f64 * scale, i.z as f64 * scale];
         let com = [c.x as f64, c.y as f64, c.z as f64];
         let quat = [q.w as f64, q.x as f64, q.y as f64, q.z as f64];
-        if inertia.iter().chain(&com).chain(&quat).all(|v| v.is_finite()) {
+        if inertia
+            .iter()
+            .chain(&com)
+            .chain(&quat)
+            .all(|v| v.is_finite())
+        {
             return (com, quat, inertia.map(|v| v.max(floor)));
         }
     }
@@ -146,7 +151,11 @@ pub fn scene_xml(
              <flag multiccd=\"{}\"/></option>\n\
              <default><geom solref=\"0.004 1\" solimp=\"0.95 0.99 0.001\"/></default>\n<asset>\n",
             t.timestep_s,
-            if t.multi_point_contacts { "enable" } else { "disable" }
+            if t.multi_point_contacts {
+                "enable"
+            } else {
+                "disable"
+            }
         ),
     );
     for (k, p) in d.pieces.iter().enumerate() {

@@ -13,63 +13,11 @@ use parry3d::shape::{Cuboid, TriMesh, TriMeshFlags};
 use crate::{GraspParams, GraspRecord, GraspScene, GripperVerdict, sample_object_grasps};
 
 fn cube(half: f32) -> Mesh {
-    let h = half;
-    let v = vec![
-        [-h, -h, -h],
-        [h, -h, -h],
-        [h, h, -h],
-        [-h, h, -h],
-        [-h, -h, h],
-        [h, -h, h],
-        [h, h, h],
-        [-h, h, h],
-    ];
-    // Outward (counter-clockwise seen from outside).
-    let t = vec![
-        [0, 2, 1],
-        [0, 3, 2],
-        [4, 5, 6],
-        [4, 6, 7],
-        [0, 1, 5],
-        [0, 5, 4],
-        [2, 3, 7],
-        [2, 7, 6],
-        [1, 2, 6],
-        [1, 6, 5],
-        [0, 4, 7],
-        [0, 7, 3],
-    ];
-    Mesh::new(v, t)
+    langshape_geometry::shapes::box_mesh([half as f64; 3])
 }
 
-fn sphere(r: f64, seg: u32, rings: u32) -> Mesh {
-    let mut v = vec![[0.0, 0.0, r as f32]];
-    for i in 1..rings {
-        let th = std::f64::consts::PI * i as f64 / rings as f64;
-        for j in 0..seg {
-            let ph = std::f64::consts::TAU * j as f64 / seg as f64;
-            v.push([
-                (r * th.sin() * ph.cos()) as f32,
-                (r * th.sin() * ph.sin()) as f32,
-                (r * th.cos()) as f32,
-            ]);
-        }
-    }
-    v.push([0.0, 0.0, -r as f32]);
-    let south = v.len() as u32 - 1;
-    let idx = |i: u32, j: u32| 1 + (i - 1) * seg + (j % seg);
-    let mut t = Vec::new();
-    for j in 0..seg {
-        t.push([0, idx(1, j), idx(1, j + 1)]);
-        t.push([south, idx(rings - 1, j + 1), idx(rings - 1, j)]);
-    }
-    for i in 1..rings - 1 {
-        for j in 0..seg {
-            t.push([idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)]);
-            t.push([idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)]);
-        }
-    }
-    Mesh::new(v, t)
+fn sphere(r: f64, slices: u32, stacks: u32) -> Mesh {
+    langshape_geometry::shapes::uv_sphere(r, slices, stacks)
 }
 
 /// Resting on the table with its lowest point at z = 0 (object +z up).

@@ -11,8 +11,9 @@ use arrow::array::{
     StringArray, UInt8Array, UInt32Array,
 };
 use arrow::buffer::OffsetBuffer;
-use arrow::datatypes::{DataType, Field, FieldRef, Schema, SchemaRef};
+use arrow::datatypes::{DataType, Schema, SchemaRef};
 
+use crate::arrow_util::{col, f, fsl, item};
 use crate::tables::TableError;
 
 /// One row of `grasps`: one grasp on one part of one object. Poses and points are in the
@@ -68,18 +69,6 @@ pub struct GraspRecord {
     /// displacement relative to the gripper over the shake.
     pub sim_lift_m: Option<f64>,
     pub sim_slip_m: Option<f64>,
-}
-
-fn f(name: &str, dt: DataType, nullable: bool) -> Field {
-    Field::new(name, dt, nullable)
-}
-
-fn item(dt: DataType) -> FieldRef {
-    Arc::new(Field::new("item", dt, false))
-}
-
-fn fsl(dt: DataType, n: i32) -> DataType {
-    DataType::FixedSizeList(item(dt), n)
 }
 
 /// Schema of the `grasps` table.
@@ -177,16 +166,6 @@ pub fn grasps_to_batch(rows: &[GraspRecord]) -> Result<RecordBatch, TableError> 
         Arc::new(Float64Array::from_iter(rows.iter().map(|r| r.sim_slip_m))),
     ];
     Ok(RecordBatch::try_new(grasps_schema(), columns)?)
-}
-
-fn col<'a, T: 'static>(
-    b: &'a RecordBatch,
-    column: &'static str,
-    expected: &'static str,
-) -> Result<&'a T, TableError> {
-    b.column_by_name(column)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .ok_or(TableError::Column { column, expected })
 }
 
 /// Rows of a non-null FixedSizeList<f64, N> column.

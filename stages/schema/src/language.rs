@@ -5,8 +5,9 @@
 use std::sync::Arc;
 
 use arrow::array::{Array, ArrayRef, BooleanArray, RecordBatch, StringArray, UInt8Array};
-use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+use arrow::datatypes::{DataType, Schema, SchemaRef};
 
+use crate::arrow_util::{col, f};
 use crate::tables::TableError;
 
 /// One sentence of the `language` table.
@@ -40,10 +41,6 @@ pub struct LanguageRecord {
     pub judge_part: Option<String>,
     pub judge_agrees: Option<bool>,
     pub judge_request_hash: Option<String>,
-}
-
-fn f(name: &str, dt: DataType, nullable: bool) -> Field {
-    Field::new(name, dt, nullable)
 }
 
 /// Schema of the `language` table.
@@ -106,19 +103,6 @@ pub fn language_to_batch(rows: &[LanguageRecord]) -> Result<RecordBatch, TableEr
         o(|r| r.judge_request_hash.as_deref()),
     ];
     Ok(RecordBatch::try_new(language_schema(), cols)?)
-}
-
-fn col<'a, T: 'static>(
-    b: &'a RecordBatch,
-    name: &'static str,
-    expected: &'static str,
-) -> Result<&'a T, TableError> {
-    b.column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .ok_or(TableError::Column {
-            column: name,
-            expected,
-        })
 }
 
 pub fn language_from_batch(b: &RecordBatch) -> Result<Vec<LanguageRecord>, TableError> {

@@ -1,6 +1,7 @@
 //! The data contract shared by every stage and by consumers: the 16 ShapeNet-part categories
 //! and their 50 global part labels, the record types of each table, and their Arrow schemas.
 
+mod arrow_util;
 pub mod categories;
 pub mod grasp_labels;
 pub mod grasps;

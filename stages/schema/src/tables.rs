@@ -11,8 +11,9 @@ use arrow::array::{
     StringArray, StructArray, UInt8Array, UInt16Array, UInt32Array,
 };
 use arrow::buffer::{NullBuffer, OffsetBuffer};
-use arrow::datatypes::{DataType, Field, FieldRef, Fields, Schema, SchemaRef};
+use arrow::datatypes::{DataType, Field, Fields, Schema, SchemaRef};
 
+use crate::arrow_util::{col, f, fsl, item, list};
 use crate::records::{CloudKind, CloudRecord, Intrinsics, ObjectRecord, PartStats};
 
 /// A table's batch does not have the shape its schema promises.
@@ -35,22 +36,6 @@ pub enum TableError {
 
 // ---------------------------------------------------------------------------------------------
 // Field helpers
-
-fn f(name: &str, dt: DataType, nullable: bool) -> Field {
-    Field::new(name, dt, nullable)
-}
-
-fn item(dt: DataType) -> FieldRef {
-    Arc::new(Field::new("item", dt, false))
-}
-
-fn fsl(dt: DataType, n: i32) -> DataType {
-    DataType::FixedSizeList(item(dt), n)
-}
-
-fn list(dt: DataType) -> DataType {
-    DataType::List(item(dt))
-}
 
 fn part_fields() -> Fields {
     Fields::from(vec![
@@ -350,16 +335,6 @@ pub fn clouds_to_batch(rows: &[CloudRecord]) -> Result<RecordBatch, TableError> 
 
 // ---------------------------------------------------------------------------------------------
 // Batches -> records
-
-fn col<'a, T: 'static>(
-    b: &'a RecordBatch,
-    column: &'static str,
-    expected: &'static str,
-) -> Result<&'a T, TableError> {
-    b.column_by_name(column)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .ok_or(TableError::Column { column, expected })
-}
 
 fn str_col<'a>(b: &'a RecordBatch, column: &'static str) -> Result<&'a StringArray, TableError> {
     col::<StringArray>(b, column, "utf8")
