@@ -1097,3 +1097,137 @@ fn grasp_bytes_do_not_depend_on_threads() {
     }
     assert!(!grasp_rows(&a).is_empty());
 }
+
+fn grasp_label_rows(root: &Path) -> Vec<langshape_schema::grasp_labels::GraspLabelRecord> {
+    table_files(root, "grasp_labels")
+        .iter()
+        .flat_map(|p| read_batches(p))
+        .flat_map(|b| langshape_schema::grasp_labels::grasp_labels_from_batch(&b).unwrap())
+        .collect()
+}
+
+#[test]
+fn every_grasp_gets_a_mujoco_label_independent_of_threads_and_cached_decompositions() {
+    let tmp = tempfile::tempdir().unwrap();
+    let extra = "[grasp_sample]\ngrasps_per_part = 12\n\n[grasp_label]\ndensity_kg_m3 = 200.0\nfriction = 0.7\n";
+    let m = manifest(tmp.path(), "glabel", &["mug", "knife"], 2, extra);
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let ms = m.to_str().unwrap();
+    ok(&[
+        "build",
+        ms,
+        "--out",
+        a.to_str().unwrap(),
+        "--threads",
+        "1",
+        "--quiet",
+    ]);
+    ok(&[
+        "build",
+        ms,
+        "--out",
+        b.to_str().unwrap(),
+        "--threads",
+        "2",
+        "--quiet",
+    ]);
+    let (fa, fb) = (
+        table_files(&a, "grasp_labels"),
+        table_files(&b, "grasp_labels"),
+    );
+    assert_eq!(fa.len(), 2);
+    for (x, y) in fa.iter().zip(&fb) {
+        assert_eq!(std::fs::read(x).unwrap(), std::fs::read(y).unwrap());
+    }
+    // One label per grasp, same keys in the same order.
+    let grasps = grasp_rows(&a);
+    let labels = grasp_label_rows(&a);
+    assert!(!labels.is_empty());
+    assert_eq!(grasps.len(), labels.len());
+    for (g, l) in grasps.iter().zip(&labels) {
+        assert_eq!(
+            (&g.object_id, g.part_label, g.grasp_index),
+            (&l.object_id, l.part_label, l.grasp_index)
+        );
+        assert_eq!(l.success, l.failure_reason.is_none(), "{l:?}");
+        if let Some(r) = &l.failure_reason {
+            assert!(
+                langshape_schema::grasp_labels::FAILURE_REASONS.contains(&r.as_str()),
+                "{r}"
+            );
+        }
+        assert_eq!(l.friction, 0.7);
+        assert_eq!(l.density_kg_m3, 200.0);
+        assert!(l.mass_kg > 0.0 && l.convex_pieces >= 1);
+        assert_eq!(l.force_closure_mu, g.force_closure_mu);
+        if l.success {
+            assert_eq!(l.finger_contacts, 2);
+            assert!(l.lift_m > 0.05, "{l:?}");
+        }
+    }
+    assert!(labels.iter().any(|l| l.success));
+    assert!(labels.iter().any(|l| !l.success));
+    // Decompositions are cached per object; a trial parameter change re-runs the labels only
+    // and reuses them (the cache files are not rewritten).
+    let cache: Vec<PathBuf> = std::fs::read_dir(a.join("_cache").join("vhacd"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(cache.len(), 2, "{cache:?}");
+    let stamps: Vec<_> = cache
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().modified().unwrap())
+        .collect();
+    let m2 = manifest(
+        tmp.path(),
+        "glabel",
+        &["mug", "knife"],
+        2,
+        &format!("{extra}\n[grasp_label.trial]\nfinger_force_n = 5.0\n"),
+    );
+    let report = ok(&[
+        "build",
+        m2.to_str().unwrap(),
+        "--out",
+        a.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let runs: BTreeMap<String, String> = report
+        .lines()
+        .filter_map(|l| {
+            let c: Vec<&str> = l.split_whitespace().collect();
+            (c.len() >= 3).then(|| (c[0].to_string(), c[1].to_string()))
+        })
+        .collect();
+    assert_eq!(runs["grasp_sample"], "0", "{report}");
+    assert_eq!(runs["grasp_label"], "2", "{report}");
+    let stamps2: Vec<_> = cache
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().modified().unwrap())
+        .collect();
+    assert_eq!(stamps, stamps2);
+    assert_eq!(grasp_label_rows(&a).len(), labels.len());
+}
+
+#[test]
+fn broken_user_gripper_is_rejected_before_any_work_naming_file_and_element() {
+    let tmp = tempfile::tempdir().unwrap();
+    let xml = tmp.path().join("my_gripper.xml");
+    std::fs::write(
+        &xml,
+        "<mujoco><worldbody><body name=\"base\"><geom type=\"box\" size=\"0.01 0.01 0.01\"/></body></worldbody></mujoco>",
+    )
+    .unwrap();
+    let extra = format!(
+        "[grasp_label.user_gripper]\nmjcf = \"{}\"\nbase_body = \"base\"\nclose_actuator = \"fingers_actuator\"\nctrl_open = 0.0\nctrl_closed = 255.0\nfinger_bodies = [\"left_pad\", \"right_pad\"]\ntcp_offset_m = [0.0, 0.0, 0.15]\n",
+        xml.display()
+    );
+    let m = manifest(tmp.path(), "ugrip", &["mug"], 1, &extra);
+    let out = tmp.path().join("out");
+    let o = langshape(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("my_gripper.xml"), "{err}");
+    assert!(err.contains("actuator `fingers_actuator`"), "{err}");
+    assert!(!out.join("objects").exists());
+}

@@ -46,6 +46,17 @@ def main() -> int:
         ids = set(objects.column("object_id").to_pylist())
         assert {o for o, _ in per_part} <= ids
 
+    # Grasp labels: one per grasp, a failure reason exactly when the grasp failed.
+    if (root / "grasp_labels").exists():
+        labels = ds.dataset(root / "grasp_labels", format="parquet").to_table(
+            columns=["object_id", "success", "failure_reason", "mass_kg"]
+        )
+        assert labels.num_rows == meta["tables"]["grasp_labels"]["rows"], labels.num_rows
+        assert labels.num_rows == grasps.num_rows, (labels.num_rows, grasps.num_rows)
+        for ok, reason in zip(labels.column("success").to_pylist(),
+                              labels.column("failure_reason").to_pylist()):
+            assert ok == (reason is None), (ok, reason)
+
     # Key-value metadata carries the schema version and fingerprint.
     first = sorted((root / "clouds").glob("*.parquet"))[0]
     kv = pq.ParquetFile(first).metadata.metadata

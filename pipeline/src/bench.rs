@@ -1,5 +1,6 @@
 //! `langshape bench`: per-object, single-core timings of the per-object stages (label
-//! transfer, rendering) on procedural objects, the figures quoted in the README.
+//! transfer, rendering, grasp sampling, VHACD decomposition and MuJoCo grasp trials) on
+//! procedural objects, the figures quoted in the README.
 
 use std::time::Instant;
 
@@ -32,9 +33,21 @@ pub fn run(per_category: u32, seed: u64, repeats: u32) -> Result<(), EngineError
     let transfer_params = TransferParams::default();
     let render_params = RenderParams::default();
     println!(
-        "{:<11} {:>9} {:>14} {:>12} {:>10} {:>14} {:>8}",
-        "category", "triangles", "transfer_s", "render_s", "generate_s", "grasp_ms_part", "accept"
+        "{:<11} {:>9} {:>14} {:>12} {:>10} {:>14} {:>8} {:>9} {:>9} {:>8}",
+        "category",
+        "triangles",
+        "transfer_s",
+        "render_s",
+        "generate_s",
+        "grasp_ms_part",
+        "accept",
+        "vhacd_s",
+        "trial_ms",
+        "success"
     );
+    let label_params = langshape_grasp_label::LabelParams::default();
+    let (mut sum_v, mut max_v, mut n_v) = (0.0f64, 0.0f64, 0u32);
+    let (mut sum_trial_s, mut n_trials, mut n_success) = (0.0f64, 0u64, 0u64);
     let gripper = langshape_geometry::gripper::GripperConfig::default();
     let grasp_params = langshape_grasp_sample::GraspParams::default();
     let (mut sum_g, mut max_g, mut parts_g) = (0.0f64, 0.0f64, 0u32);
@@ -124,19 +137,63 @@ pub fn run(per_category: u32, seed: u64, repeats: u32) -> Result<(), EngineError
                     (0, 0)
                 }
             };
+            // MuJoCo labels: decomposition (uncached) and every trial on one core.
+            let (v_s, decomposition) = best_of(repeats, || {
+                langshape_grasp_label::decompose(&mesh, &label_params.vhacd)
+            });
+            let (mut trial_ms, mut success) = (f64::NAN, f64::NAN);
+            let scene = decomposition
+                .and_then(|d| langshape_grasp_label::TrialScene::new(&d, &gripper, &label_params));
+            match (&scene, &grasps) {
+                (Ok(scene), Ok(parts)) => {
+                    let poses: Vec<_> = parts
+                        .iter()
+                        .flat_map(|p| p.grasps.iter())
+                        .map(|g| {
+                            (
+                                langshape_geometry::pose_from_row_major(&g.object_from_grasp),
+                                g.open_width_m,
+                            )
+                        })
+                        .collect();
+                    if let Ok(mut data) = scene.make_data() {
+                        let t = Instant::now();
+                        let ok = poses
+                            .iter()
+                            .filter(|(pose, w)| scene.run_trial(&mut data, pose, *w).success)
+                            .count();
+                        let secs = t.elapsed().as_secs_f64();
+                        if !poses.is_empty() {
+                            trial_ms = secs / poses.len() as f64 * 1e3;
+                            success = ok as f64 / poses.len() as f64;
+                            sum_trial_s += secs;
+                            n_trials += poses.len() as u64;
+                            n_success += ok as u64;
+                        }
+                    }
+                }
+                (Err(e), _) => println!("{:<11} grasp-label scene failed: {e}", category.name),
+                _ => {}
+            }
+            sum_v += v_s;
+            max_v = max_v.max(v_s);
+            n_v += 1;
             let g_part = g_s / parts.len().max(1) as f64;
             sum_g += g_s;
             max_g = max_g.max(g_part);
             parts_g += parts.len() as u32;
             println!(
-                "{:<11} {:>9} {:>14.4} {:>12.4} {:>10.4} {:>14.2} {:>8.3}",
+                "{:<11} {:>9} {:>14.4} {:>12.4} {:>10.4} {:>14.2} {:>8.3} {:>9.3} {:>9.2} {:>8.2}",
                 category.name,
                 mesh.triangles.len(),
                 t_s,
                 r_s,
                 gen_s,
                 g_part * 1e3,
-                accepted as f64 / trials.max(1) as f64
+                accepted as f64 / trials.max(1) as f64,
+                v_s,
+                trial_ms,
+                success
             );
             sum_t += t_s;
             sum_r += r_s;
@@ -159,6 +216,15 @@ pub fn run(per_category: u32, seed: u64, repeats: u32) -> Result<(), EngineError
             "grasp sampling, one core: {:.2} ms per part (max {:.2}) over {parts_g} parts; accept = grasps kept per trial",
             sum_g / parts_g as f64 * 1e3,
             max_g * 1e3
+        );
+    }
+    if n_v > 0 {
+        println!(
+            "grasp labels, one core: VHACD {:.3} s per object (max {:.3}) over {n_v} objects; MuJoCo {:.2} ms per grasp trial over {n_trials} trials, success {:.2}",
+            sum_v / n_v as f64,
+            max_v,
+            sum_trial_s / n_trials.max(1) as f64 * 1e3,
+            n_success as f64 / n_trials.max(1) as f64
         );
     }
     Ok(())

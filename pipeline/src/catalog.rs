@@ -125,13 +125,19 @@ fn ensure_procedural_tree(
         return Ok(());
     }
     let parent = tree.parent().unwrap_or(Path::new("."));
-    let tmp = parent.join(format!(".source.tmp-{}", std::process::id()));
+    let tmp = parent.join(format!(".source.tmp-{}", crate::writer::temp_tag()));
     let _ = std::fs::remove_dir_all(&tmp);
     tracing::info!(path = %tree.display(), "writing the procedural source tree");
     langshape_source::generate::generate_procedural_tree(&tmp, categories, per_category, seed)?;
     crate::writer::commit_bytes(&tmp.join("langshape-source.json"), stamp.as_bytes())?;
+    // Another rank may have committed the same tree meanwhile: use it rather than moving it
+    // away under that rank's readers.
+    if std::fs::read_to_string(&stamp_path).ok().as_deref() == Some(stamp.as_str()) {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Ok(());
+    }
     if tree.exists() {
-        let old = parent.join(format!(".source.old-{}", std::process::id()));
+        let old = parent.join(format!(".source.old-{}", crate::writer::temp_tag()));
         std::fs::rename(tree, &old).map_err(|e| EngineError::io(tree, e))?;
         let _ = std::fs::remove_dir_all(&old);
     }

@@ -78,6 +78,7 @@ enum Command {
     /// Write (and with --submit, submit) a Slurm job array of N build ranks plus the
     /// dependent finalize job, into DIR/_state/slurm/.
     Slurm {
+        /// The build manifest (TOML).
         manifest: PathBuf,
         /// The shared output folder every rank writes into.
         #[arg(long)]
@@ -85,6 +86,7 @@ enum Command {
         /// Array tasks (ranks); at most the manifest's build.shards.
         #[arg(long)]
         workers: u32,
+        /// Slurm partition (sbatch --partition).
         #[arg(long)]
         partition: Option<String>,
         /// CPUs per task (also the build's --threads; default 1).
@@ -106,6 +108,7 @@ enum Command {
     /// Write a Kubernetes Indexed Job of N build pods plus the finalize Job (YAML, to stdout
     /// or --write FILE); apply with `kubectl apply -f`.
     K8s {
+        /// The build manifest (TOML); embedded in the YAML as a ConfigMap.
         manifest: PathBuf,
         /// The build folder as the pods see it, on the shared volume (absolute).
         #[arg(long)]

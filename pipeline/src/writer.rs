@@ -85,6 +85,30 @@ pub fn encode_parquet(
     Ok(buf)
 }
 
+/// A tag unique to this process among all the workers sharing a build folder: host name and
+/// pid. A pid alone is not (every pod of a Kubernetes Job may be pid 1 or 7), and two
+/// workers writing the same temp file would corrupt each other's commit.
+pub fn temp_tag() -> &'static str {
+    static TAG: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TAG.get_or_init(|| {
+        let host: String = std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .ok()
+            .or_else(|| std::env::var("HOSTNAME").ok())
+            .unwrap_or_default()
+            .trim()
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric() || *c == '-' || *c == '.')
+            .take(64)
+            .collect();
+        let host = if host.is_empty() {
+            "host".to_string()
+        } else {
+            host
+        };
+        format!("{host}-{}", std::process::id())
+    })
+}
+
 /// Writes `bytes` to `path` atomically: a temp file beside it, fsync, rename, fsync the folder.
 /// A reader never sees a partial file under the final name.
 pub fn commit_bytes(path: &Path, bytes: &[u8]) -> Result<(), WriterError> {
@@ -98,7 +122,7 @@ pub fn commit_bytes(path: &Path, bytes: &[u8]) -> Result<(), WriterError> {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let tmp = dir.join(format!(".{name}.tmp-{}", temp_tag()));
     let result = (|| {
         let mut f = File::create(&tmp)?;
         f.write_all(bytes)?;

@@ -386,6 +386,34 @@ pub fn finalize(dir: &BuildDir, steps: &[&dyn Step]) -> Result<(), EngineError> 
     write_dataset_json(&manifest, dir, &catalog, &plan, steps)
 }
 
+/// The refusal of `finalize`: every incomplete shard (none left out) with the stages it
+/// lacks, and which rank of an N-rank build owns it.
+fn missing_shards_message(
+    missing: &BTreeMap<u32, Vec<&str>>,
+    shards: usize,
+    stages: usize,
+) -> String {
+    let count = shards as u32;
+    let list: Vec<String> = missing
+        .iter()
+        .map(|(&i, st)| {
+            let what = if st.len() == stages {
+                "all stages".to_string()
+            } else {
+                st.join(", ")
+            };
+            format!("{} ({what})", shard_stem(i, count))
+        })
+        .collect();
+    let indices: Vec<String> = missing.keys().map(u32::to_string).collect();
+    format!(
+        "cannot finalize: {} of {shards} shard(s) are not committed with their current fingerprint: {}. Shard i belongs to rank i % N of an N-rank build (missing shard indices: {}); run `langshape build` for those ranks (or every rank) first",
+        missing.len(),
+        list.join("; "),
+        indices.join(" ")
+    )
+}
+
 fn write_dataset_json(
     manifest: &Manifest,
     dir: &BuildDir,
@@ -393,7 +421,8 @@ fn write_dataset_json(
     plan: &Plan,
     steps: &[&dyn Step],
 ) -> Result<(), EngineError> {
-    let mut missing = Vec::new();
+    // Shard index -> the stages not committed for it.
+    let mut missing: BTreeMap<u32, Vec<&str>> = BTreeMap::new();
     let mut stages = Vec::new();
     let mut tables: BTreeMap<String, Vec<TableFile>> = BTreeMap::new();
     let mut quarantined = serde_json::Map::new();
@@ -405,11 +434,7 @@ fn write_dataset_json(
         for shard in &plan.shards {
             let fp = &sp.fingerprints[shard.index as usize];
             if shard_state(dir, step.name(), shard, fp) != ShardState::Done {
-                missing.push(format!(
-                    "{} {}",
-                    step.name(),
-                    shard_stem(shard.index, shard.count)
-                ));
+                missing.entry(shard.index).or_default().push(step.name());
                 continue;
             }
             if let Some(m) = Marker::read(&dir.marker(step.name(), shard.index, shard.count)) {
@@ -435,12 +460,10 @@ fn write_dataset_json(
         }));
     }
     if !missing.is_empty() {
-        let shown: Vec<&str> = missing.iter().take(10).map(String::as_str).collect();
-        return Err(EngineError::Incomplete(format!(
-            "cannot finalize: {} stage shard(s) are not committed with their current fingerprint ({}{}). Run `langshape build` (every rank) first",
-            missing.len(),
-            shown.join(", "),
-            if missing.len() > 10 { ", ..." } else { "" }
+        return Err(EngineError::Incomplete(missing_shards_message(
+            &missing,
+            plan.shards.len(),
+            steps.len(),
         )));
     }
     let table_json: serde_json::Map<String, serde_json::Value> = tables
@@ -473,4 +496,28 @@ fn write_dataset_json(
     commit_bytes(&dir.dataset_json(), text.as_bytes())?;
     tracing::debug!(sha256 = %sha256_hex(text.as_bytes()), "dataset.json written");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finalize_refusal_lists_every_missing_shard_and_its_stages() {
+        let mut missing: BTreeMap<u32, Vec<&str>> = BTreeMap::new();
+        for i in [1u32, 5, 9, 13, 17, 21, 25, 29, 33, 37, 41, 45] {
+            missing.insert(i, vec!["ingest", "render"]);
+        }
+        missing.insert(2, vec!["render"]);
+        let m = missing_shards_message(&missing, 48, 2);
+        assert!(m.starts_with("cannot finalize: 13 of 48 shard(s)"), "{m}");
+        assert!(m.contains("shard-00001-of-00048 (all stages)"), "{m}");
+        assert!(m.contains("shard-00045-of-00048 (all stages)"), "{m}");
+        assert!(m.contains("shard-00002-of-00048 (render)"), "{m}");
+        assert!(
+            m.contains("missing shard indices: 1 2 5 9 13 17 21 25 29 33 37 41 45)"),
+            "{m}"
+        );
+        assert!(!m.contains("..."), "{m}");
+    }
 }

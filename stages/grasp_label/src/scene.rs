@@ -18,6 +18,10 @@ use parry3d::math::Vector;
 use crate::decompose::Decomposition;
 use crate::error::LabelError;
 use crate::params::LabelParams;
+use crate::user_gripper::UserGripper;
+
+/// Names of the attached user gripper's elements get this prefix.
+const USER_PREFIX: &str = "user_";
 
 /// Contact groups: gripper geoms collide only with object geoms (never with each other: the
 /// fingers may meet when they close on nothing).
@@ -34,6 +38,23 @@ const FINGER_KV_N_S_M: f64 = 20.0;
 /// weightless and every grasp would trivially hold it.
 const MIN_OBJECT_MASS_KG: f64 = 0.005;
 
+/// How the hand closes.
+#[derive(Debug, Clone)]
+pub(crate) enum Hand {
+    /// The default jaw: two slide joints with one position actuator each; the open control
+    /// follows each grasp's sampled opening.
+    Jaw {
+        finger_qpos: [usize; 2],
+        finger_act: [usize; 2],
+    },
+    /// A user MJCF gripper: one closing actuator between two fixed controls.
+    User {
+        act: usize,
+        ctrl_open: f64,
+        ctrl_closed: f64,
+    },
+}
+
 /// Indices into the compiled model that the trial reads and writes.
 #[derive(Debug, Clone)]
 pub(crate) struct SceneIds {
@@ -41,14 +62,11 @@ pub(crate) struct SceneIds {
     pub object_body: usize,
     pub palm_qpos: usize,
     pub object_dof: usize,
-    pub finger_qpos: [usize; 2],
-    pub finger_dof: [usize; 2],
-    pub finger_act: [usize; 2],
-    /// Geom ids of the left and right finger pads and the palm.
-    pub finger_geom: [usize; 2],
-    pub palm_geom: usize,
-    /// Object geoms are a contiguous id range.
+    /// Bodies whose contacts with the object count as the left and right finger's.
+    pub finger_body: [usize; 2],
+    /// Object geoms are a contiguous id range; every other geom belongs to the gripper.
     pub object_geoms: std::ops::Range<usize>,
+    pub hand: Hand,
 }
 
 /// The compiled scene of one object.
@@ -129,6 +147,16 @@ pub fn scene_xml(
     gripper: &GripperConfig,
     params: &LabelParams,
 ) -> Result<(String, f64), LabelError> {
+    scene_xml_with(d, gripper, params, true)
+}
+
+/// The scene's MJCF; without `default_jaw`, the palm is a bare mount for a user gripper.
+fn scene_xml_with(
+    d: &Decomposition,
+    gripper: &GripperConfig,
+    params: &LabelParams,
+    default_jaw: bool,
+) -> Result<(String, f64), LabelError> {
     let mass_kg = d.mesh_volume_m3 * params.density_kg_m3;
     let mass_kg = if mass_kg.is_finite() {
         mass_kg.max(MIN_OBJECT_MASS_KG)
@@ -196,32 +224,43 @@ pub fn scene_xml(
         );
     };
     x.push_str("<body name=\"palm\" gravcomp=\"1\">\n<freejoint name=\"palm_free\"/>\n");
-    geom_box(&mut x, "palm", &palm, false, PALM_MASS_KG);
     let travel = 0.5 * gripper.max_opening_m;
-    for (name, b, axis) in [("left", &left, "0 1 0"), ("right", &right, "0 -1 0")] {
+    if default_jaw {
+        geom_box(&mut x, "palm", &palm, false, PALM_MASS_KG);
+        for (name, b, axis) in [("left", &left, "0 1 0"), ("right", &right, "0 -1 0")] {
+            w(
+                &mut x,
+                format_args!(
+                    "<body name=\"finger_{name}\" pos=\"{}\" gravcomp=\"1\">\n\
+                     <joint name=\"{name}\" type=\"slide\" axis=\"{axis}\" range=\"0 {travel}\" damping=\"1\"/>\n",
+                    fmt_v(pos(b))
+                ),
+            );
+            geom_box(&mut x, &format!("pad_{name}"), b, true, FINGER_MASS_KG);
+            x.push_str("</body>\n");
+        }
+    } else {
         w(
             &mut x,
             format_args!(
-                "<body name=\"finger_{name}\" pos=\"{}\" gravcomp=\"1\">\n\
-                 <joint name=\"{name}\" type=\"slide\" axis=\"{axis}\" range=\"0 {travel}\" damping=\"1\"/>\n",
-                fmt_v(pos(b))
+                "<inertial pos=\"0 0 0\" mass=\"{PALM_MASS_KG}\" diaginertia=\"1e-3 1e-3 1e-3\"/>\n"
             ),
         );
-        geom_box(&mut x, &format!("pad_{name}"), b, true, FINGER_MASS_KG);
-        x.push_str("</body>\n");
     }
     x.push_str("</body>\n");
     w(
         &mut x,
         format_args!(
             "<body name=\"object\">\n<freejoint name=\"object_free\"/>\n\
-             <inertial pos=\"{}\" quat=\"{} {} {} {}\" mass=\"{mass_kg}\" diaginertia=\"{}\"/>\n",
+             <inertial pos=\"{}\" quat=\"{} {} {} {}\" mass=\"{mass_kg:e}\" diaginertia=\"{:e} {:e} {:e}\"/>\n",
             fmt_v(com),
             quat[0],
             quat[1],
             quat[2],
             quat[3],
-            fmt_v(inertia)
+            inertia[0],
+            inertia[1],
+            inertia[2]
         ),
     );
     for k in 0..d.pieces.len() {
@@ -238,7 +277,7 @@ pub fn scene_xml(
     x.push_str(
         "<equality><weld body1=\"target\" body2=\"palm\" solref=\"0.01 1\"/></equality>\n<actuator>\n",
     );
-    for name in ["left", "right"] {
+    for name in ["left", "right"].into_iter().filter(|_| default_jaw) {
         w(
             &mut x,
             format_args!(
@@ -258,13 +297,56 @@ fn id_of(model: &MjModel, kind: MjtObjBase, name: &str) -> Result<usize, LabelEr
         .ok_or_else(|| LabelError::Compile(format!("the scene has no `{name}`")))
 }
 
+/// Ids every scene has: palm, object and its geoms.
+fn common_ids(
+    model: &MjModel,
+    pieces: usize,
+) -> Result<(usize, usize, usize, usize, std::ops::Range<usize>), LabelError> {
+    let body = |n| id_of(model, MjtObjBase::mjOBJ_BODY, n);
+    let joint = |n| id_of(model, MjtObjBase::mjOBJ_JOINT, n);
+    let (pj, oj) = (joint("palm_free")?, joint("object_free")?);
+    let first = id_of(model, MjtObjBase::mjOBJ_GEOM, "piece0")?;
+    let object_body = body("object")?;
+    let range = first..first + pieces;
+    // The trial tells gripper from object geoms by this range.
+    if range
+        .clone()
+        .any(|g| model.geom_bodyid().get(g).map(|&b| b as usize) != Some(object_body))
+    {
+        return Err(LabelError::Compile(
+            "object geoms are not contiguous".into(),
+        ));
+    }
+    Ok((
+        body("palm")?,
+        object_body,
+        model.jnt_qposadr()[pj] as usize,
+        model.jnt_dofadr()[oj] as usize,
+        range,
+    ))
+}
+
 impl TrialScene {
-    /// Compiles the scene of one object with the default gripper.
+    /// Compiles the scene of one object: the default gripper, or `params.user_gripper`.
     pub fn new(
         d: &Decomposition,
         gripper: &GripperConfig,
         params: &LabelParams,
     ) -> Result<Self, LabelError> {
+        if let Some(user) = &params.user_gripper {
+            // The adapter and file are checked (errors name the file and element), but trials
+            // with an attached user gripper are not supported yet: in mujoco-rs 7.0.0's
+            // `MjSpec` attach the attached bodies get no contacts or joint limits (measured:
+            // the pads pass through the object), so labels from it would be wrong.
+            user.load()?;
+            return Err(LabelError::UserGripper {
+                path: user.mjcf.clone(),
+                element: "grasp_label.user_gripper".into(),
+                problem: "trials with a user MJCF gripper are not supported yet; remove the \
+                          section to label with the default parallel-jaw gripper"
+                    .into(),
+            });
+        }
         gripper.validate().map_err(|e| LabelError::Param {
             field: "gripper",
             problem: e.to_string(),
@@ -272,30 +354,104 @@ impl TrialScene {
         let (xml, mass_kg) = scene_xml(d, gripper, params)?;
         let model =
             MjModel::from_xml_string(&xml).map_err(|e| LabelError::Compile(format!("{e:?}")))?;
+        let (palm_body, object_body, palm_qpos, object_dof, object_geoms) =
+            common_ids(&model, d.pieces.len())?;
         let body = |n| id_of(&model, MjtObjBase::mjOBJ_BODY, n);
         let joint = |n| id_of(&model, MjtObjBase::mjOBJ_JOINT, n);
-        let geom = |n| id_of(&model, MjtObjBase::mjOBJ_GEOM, n);
         let act = |n| id_of(&model, MjtObjBase::mjOBJ_ACTUATOR, n);
         let qadr = |j: usize| model.jnt_qposadr()[j] as usize;
-        let dadr = |j: usize| model.jnt_dofadr()[j] as usize;
-        let (pj, oj, lj, rj) = (
-            joint("palm_free")?,
-            joint("object_free")?,
-            joint("left")?,
-            joint("right")?,
-        );
-        let first_piece = geom("piece0")?;
         let ids = SceneIds {
-            palm_body: body("palm")?,
-            object_body: body("object")?,
-            palm_qpos: qadr(pj),
-            object_dof: dadr(oj),
-            finger_qpos: [qadr(lj), qadr(rj)],
-            finger_dof: [dadr(lj), dadr(rj)],
-            finger_act: [act("left")?, act("right")?],
-            finger_geom: [geom("pad_left")?, geom("pad_right")?],
-            palm_geom: geom("palm")?,
-            object_geoms: first_piece..first_piece + d.pieces.len(),
+            palm_body,
+            object_body,
+            palm_qpos,
+            object_dof,
+            finger_body: [body("finger_left")?, body("finger_right")?],
+            object_geoms,
+            hand: Hand::Jaw {
+                finger_qpos: [qadr(joint("left")?), qadr(joint("right")?)],
+                finger_act: [act("left")?, act("right")?],
+            },
+        };
+        Ok(Self {
+            model,
+            ids,
+            gripper: gripper.clone(),
+            params: params.clone(),
+            mass_kg,
+            pieces: d.pieces.len(),
+        })
+    }
+
+    /// The scene with a user MJCF gripper attached to the welded palm, its tool-centre point
+    /// at the palm origin (the grasp frame). EXPERIMENTAL and not used by [`TrialScene::new`]:
+    /// the attached gripper makes no contacts yet (see the ignored test).
+    #[cfg_attr(not(test), allow(dead_code))]
+    pub(crate) fn new_user_experimental(
+        d: &Decomposition,
+        gripper: &GripperConfig,
+        params: &LabelParams,
+        user: &UserGripper,
+    ) -> Result<Self, LabelError> {
+        // Checks the file and the adapter first, so errors name the file and the element.
+        user.load()?;
+        let (xml, mass_kg) = scene_xml_with(d, gripper, params, false)?;
+        let mut scene =
+            MjSpec::from_xml_string(&xml).map_err(|e| LabelError::Compile(format!("{e:?}")))?;
+        let mut hand = MjSpec::from_xml(&user.mjcf).map_err(|e| LabelError::UserGripper {
+            path: user.mjcf.clone(),
+            element: "mjcf".into(),
+            problem: format!("{e:?}"),
+        })?;
+        let base_from_grasp = user.base_from_grasp();
+        let grasp_from_base = base_from_grasp.inverse();
+        let t = grasp_from_base.translation.vector;
+        let q = grasp_from_base.rotation;
+        let palm = scene
+            .world_body_mut()
+            .child_mut("palm")
+            .ok_or_else(|| LabelError::Compile("the scene has no `palm`".into()))?;
+        let frame = palm
+            .add_frame()
+            .with_pos([t.x, t.y, t.z])
+            .with_quat([q.w, q.i, q.j, q.k]);
+        frame
+            .attach_by_deep_copy(&mut hand, USER_PREFIX, "")
+            .map_err(|e| LabelError::UserGripper {
+                path: user.mjcf.clone(),
+                element: "mjcf".into(),
+                problem: format!("cannot attach to the palm: {e:?}"),
+            })?;
+        let model = scene.compile().map_err(|e| LabelError::UserGripper {
+            path: user.mjcf.clone(),
+            element: "mjcf".into(),
+            problem: format!("the scene with this gripper does not compile: {e:?}"),
+        })?;
+        let (palm_body, object_body, palm_qpos, object_dof, object_geoms) =
+            common_ids(&model, d.pieces.len())?;
+        let named = |kind, what: &str, name: &str| {
+            model
+                .name_to_id(kind, &format!("{USER_PREFIX}{name}"))
+                .ok_or_else(|| LabelError::UserGripper {
+                    path: user.mjcf.clone(),
+                    element: format!("{what} `{name}`"),
+                    problem: "missing after attaching the gripper".into(),
+                })
+        };
+        let ids = SceneIds {
+            palm_body,
+            object_body,
+            palm_qpos,
+            object_dof,
+            finger_body: [
+                named(MjtObjBase::mjOBJ_BODY, "body", &user.finger_bodies[0])?,
+                named(MjtObjBase::mjOBJ_BODY, "body", &user.finger_bodies[1])?,
+            ],
+            object_geoms,
+            hand: Hand::User {
+                act: named(MjtObjBase::mjOBJ_ACTUATOR, "actuator", &user.close_actuator)?,
+                ctrl_open: user.ctrl_open,
+                ctrl_closed: user.ctrl_closed,
+            },
         };
         Ok(Self {
             model,

@@ -295,15 +295,18 @@ fn write(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
     p
 }
 
+/// A small parallel jaw as a user would write it: base approaching along +x, two coupled
+/// slide fingers, one position actuator, TCP between the pads 1 cm behind their tips.
 const GOOD_GRIPPER: &str = r#"<mujoco>
   <worldbody>
     <body name="base">
-      <geom type="box" size="0.02 0.05 0.02"/>
-      <body name="left_pad" pos="0.05 -0.03 0"><joint name="l" type="slide" axis="0 1 0"/><geom type="box" size="0.02 0.005 0.01"/></body>
-      <body name="right_pad" pos="0.05 0.03 0"><joint name="r" type="slide" axis="0 -1 0"/><geom type="box" size="0.02 0.005 0.01"/></body>
+      <geom type="box" size="0.02 0.05 0.015"/>
+      <body name="left_pad" pos="0.06 -0.045 0"><joint name="l" type="slide" axis="0 1 0" range="0 0.04" damping="1"/><geom type="box" size="0.02 0.005 0.0125" friction="0.6 0.01 0.0001" condim="4"/></body>
+      <body name="right_pad" pos="0.06 0.045 0"><joint name="r" type="slide" axis="0 -1 0" range="0 0.04" damping="1"/><geom type="box" size="0.02 0.005 0.0125" friction="0.6 0.01 0.0001" condim="4"/></body>
     </body>
   </worldbody>
-  <actuator><position name="fingers" joint="l" ctrlrange="0 0.04"/></actuator>
+  <tendon><fixed name="split"><joint joint="l" coef="1"/><joint joint="r" coef="1"/></fixed></tendon>
+  <actuator><position name="fingers" tendon="split" kp="2000" kv="20" ctrlrange="0 0.08" forcerange="-30 30"/></actuator>
 </mujoco>"#;
 
 fn adapter(path: std::path::PathBuf) -> UserGripper {
@@ -312,9 +315,10 @@ fn adapter(path: std::path::PathBuf) -> UserGripper {
         base_body: "base".into(),
         close_actuator: "fingers".into(),
         ctrl_open: 0.0,
-        ctrl_closed: 0.04,
+        ctrl_closed: 0.08,
         finger_bodies: ["left_pad".into(), "right_pad".into()],
-        tcp_offset_m: [0.06, 0.0, 0.0],
+        tcp_offset_m: [0.07, 0.0, 0.0],
+        tcp_quat_wxyz: [1.0, 0.0, 0.0, 0.0],
     }
 }
 
@@ -330,7 +334,7 @@ fn user_gripper_errors_name_the_file_and_element() {
         dir.path(),
         "broken.xml",
         &GOOD_GRIPPER.replace(
-            "<geom type=\"box\" size=\"0.02 0.05 0.02\"/>",
+            "<geom type=\"box\" size=\"0.02 0.05 0.015\"/>",
             "<geomm type=\"box\"/>",
         ),
     );
@@ -365,4 +369,45 @@ fn user_gripper_errors_name_the_file_and_element() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("nope.xml") && e.contains("not found"), "{e}");
+}
+
+#[test]
+fn user_gripper_is_refused_for_trials_with_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "jaw.xml", GOOD_GRIPPER);
+    let params = LabelParams {
+        user_gripper: Some(adapter(path)),
+        ..LabelParams::default()
+    };
+    let d = decompose(&cube(0.025), &params.vhacd).unwrap();
+    let e = TrialScene::new(&d, &GripperConfig::default(), &params)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("jaw.xml") && e.contains("not supported yet"),
+        "{e}"
+    );
+}
+
+#[test]
+#[ignore = "user-gripper trials are unfinished: the attached gripper makes no contacts"]
+fn user_gripper_lifts_the_box_and_misses_beside_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "jaw.xml", GOOD_GRIPPER);
+    let params = LabelParams {
+        user_gripper: Some(adapter(path)),
+        ..LabelParams::default()
+    };
+    params.validate().unwrap();
+    let d = decompose(&cube(0.025), &params.vhacd).unwrap();
+    let user = params.user_gripper.clone().unwrap();
+    let scene =
+        TrialScene::new_user_experimental(&d, &GripperConfig::default(), &params, &user).unwrap();
+    let mut data = scene.make_data().unwrap();
+    let out = scene.run_trial(&mut data, &top_down([0.0, 0.0, 0.0]), 0.08);
+    assert!(out.success, "{out:?}");
+    assert!(out.lift_m > 0.1, "{out:?}");
+    let out = scene.run_trial(&mut data, &top_down([0.0, 0.0, 0.09]), 0.08);
+    assert_eq!(out.failure, Some(FailureReason::Missed), "{out:?}");
 }

@@ -8,7 +8,7 @@ use mujoco_rs::prelude::*;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::scene::TrialScene;
+use crate::scene::{Hand, TrialScene};
 
 /// Why a grasp failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -98,28 +98,85 @@ impl TrialScene {
     /// (left, right) finger touching the object, and the deepest gripper-object penetration.
     fn contacts(&self, d: &Data<'_>) -> ([bool; 2], f64) {
         let ids = &self.ids;
+        let body_of = self.model.geom_bodyid();
         let mut touch = [false; 2];
         let mut deepest = 0.0f64;
         for c in d.contact() {
             let (g1, g2) = (c.geom1 as usize, c.geom2 as usize);
-            let (obj, other) = if ids.object_geoms.contains(&g1) {
-                (g1, g2)
-            } else if ids.object_geoms.contains(&g2) {
-                (g2, g1)
-            } else {
-                continue;
+            let other = match (
+                ids.object_geoms.contains(&g1),
+                ids.object_geoms.contains(&g2),
+            ) {
+                (true, false) => g2,
+                (false, true) => g1,
+                _ => continue,
             };
-            let _ = obj;
-            if other == ids.finger_geom[0] {
+            let body = body_of.get(other).map(|&b| b as usize);
+            if body == Some(ids.finger_body[0]) {
                 touch[0] = true;
-            } else if other == ids.finger_geom[1] {
+            } else if body == Some(ids.finger_body[1]) {
                 touch[1] = true;
-            } else if other != ids.palm_geom {
-                continue;
             }
             deepest = deepest.min(c.dist);
         }
         (touch, -deepest)
+    }
+
+    /// Sets the hand's controls to open (at `open_w` for the default jaw, whose fingers are
+    /// also placed there) or closed.
+    fn set_hand(&self, d: &mut Data<'_>, closed: bool, open_w: f64) {
+        match &self.ids.hand {
+            Hand::Jaw {
+                finger_qpos,
+                finger_act,
+            } => {
+                let g = &self.gripper;
+                let q_open = 0.5 * (g.max_opening_m - open_w);
+                for k in 0..2 {
+                    if closed {
+                        d.ctrl_mut()[finger_act[k]] = 0.5 * g.max_opening_m;
+                    } else {
+                        d.qpos_mut()[finger_qpos[k]] = q_open;
+                        d.ctrl_mut()[finger_act[k]] = q_open;
+                    }
+                }
+            }
+            Hand::User {
+                act,
+                ctrl_open,
+                ctrl_closed,
+            } => d.ctrl_mut()[*act] = if closed { *ctrl_closed } else { *ctrl_open },
+        }
+    }
+
+    /// The hand's closing actuators have stopped moving.
+    fn settled(&self, d: &Data<'_>) -> bool {
+        let v = d.actuator_velocity();
+        match &self.ids.hand {
+            Hand::Jaw { finger_act, .. } => finger_act
+                .iter()
+                .all(|&a| v.get(a).is_some_and(|x| x.abs() < SETTLED_SPEED_M_S)),
+            Hand::User { act, .. } => v.get(*act).is_some_and(|x| x.abs() < SETTLED_SPEED_M_S),
+        }
+    }
+
+    /// Distance between the pads: from the joints for the default jaw, from the finger
+    /// bodies' origins along the closing axis for a user gripper.
+    fn closing_width_m(&self, d: &Data<'_>) -> f64 {
+        match &self.ids.hand {
+            Hand::Jaw { finger_qpos, .. } => {
+                let q = d.qpos();
+                (self.gripper.max_opening_m - q[finger_qpos[0]] - q[finger_qpos[1]]).max(0.0)
+            }
+            Hand::User { .. } => {
+                let palm = self.body_pose(d, self.ids.palm_body);
+                let p = |b: usize| {
+                    let x = d.xpos()[b];
+                    palm.inverse_transform_point(&Point3::new(x[0], x[1], x[2]))
+                };
+                (p(self.ids.finger_body[1]).y - p(self.ids.finger_body[0]).y).abs()
+            }
+        }
     }
 
     fn unstable(&self, d: &Data<'_>) -> bool {
@@ -167,7 +224,6 @@ impl TrialScene {
         };
         data.reset();
         let open_w = open_width_m.clamp(0.0, g.max_opening_m);
-        let q_open = 0.5 * (g.max_opening_m - open_w);
         let approach = object_from_grasp.rotation * Vector3::x();
         let pre = Isometry3::from_parts(
             Translation3::from(
@@ -182,10 +238,7 @@ impl TrialScene {
             qp[ids.palm_qpos..ids.palm_qpos + 7]
                 .copy_from_slice(&[v.x, v.y, v.z, q[0], q[1], q[2], q[3]]);
         };
-        for k in 0..2 {
-            data.qpos_mut()[ids.finger_qpos[k]] = q_open;
-            data.ctrl_mut()[ids.finger_act[k]] = q_open;
-        }
+        self.set_hand(data, false, open_w);
         // Penetration check at the grasp pose itself, fingers open.
         set_palm(data, object_from_grasp);
         self.set_target(data, object_from_grasp);
@@ -241,27 +294,18 @@ impl TrialScene {
         }
 
         // Close until the fingers stop (or time runs out).
-        for k in 0..2 {
-            data.ctrl_mut()[ids.finger_act[k]] = 0.5 * g.max_opening_m;
-        }
+        self.set_hand(data, true, open_w);
         let n_close = (t.max_close_time_s / dt).ceil().max(1.0) as u32;
         let n_min = (MIN_CLOSE_TIME_S / dt).ceil() as u32;
         for i in 1..=n_close {
             if !step(data) {
                 fail!(FailureReason::Instability, None);
             }
-            if i >= n_min {
-                let qv = data.qvel();
-                if qv[ids.finger_dof[0]].abs() < SETTLED_SPEED_M_S
-                    && qv[ids.finger_dof[1]].abs() < SETTLED_SPEED_M_S
-                {
-                    break;
-                }
+            if i >= n_min && self.settled(data) {
+                break;
             }
         }
-        let qp = data.qpos();
-        out.closing_width_m =
-            (g.max_opening_m - qp[ids.finger_qpos[0]] - qp[ids.finger_qpos[1]]).max(0.0);
+        out.closing_width_m = self.closing_width_m(data);
         let (touch, _) = self.contacts(data);
         out.finger_contacts = touch.iter().filter(|&&b| b).count() as u8;
         if !(touch[0] && touch[1]) {

@@ -27,6 +27,14 @@ pub struct UserGripper {
     pub finger_bodies: [String; 2],
     /// Tool-centre point (between the pads) in the base body's frame, metres.
     pub tcp_offset_m: [f64; 3],
+    /// Orientation of the grasp frame (x approach, y closing axis) in the base body's frame,
+    /// quaternion (w, x, y, z); identity when the base already approaches along +x.
+    #[serde(default = "identity_wxyz")]
+    pub tcp_quat_wxyz: [f64; 4],
+}
+
+fn identity_wxyz() -> [f64; 4] {
+    [1.0, 0.0, 0.0, 0.0]
 }
 
 /// A user gripper that compiled and matched its adapter: element ids in its own model.
@@ -71,6 +79,16 @@ impl UserGripper {
             return Err(self.err("tcp_offset_m", "must be finite and within 1 m"));
         }
         Ok(())
+    }
+
+    /// `base_from_grasp`: the grasp frame (TCP) in the base body's frame.
+    pub fn base_from_grasp(&self) -> langshape_geometry::Pose {
+        let [w, x, y, z] = self.tcp_quat_wxyz;
+        let [tx, ty, tz] = self.tcp_offset_m;
+        nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(tx, ty, tz),
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)),
+        )
     }
 
     /// Compiles the gripper's MJCF and checks that the adapter names real elements.
