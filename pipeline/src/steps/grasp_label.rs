@@ -14,11 +14,11 @@ use langshape_geometry::{Mesh, pose_from_row_major};
 use langshape_grasp_label::{Decomposition, LabelParams, TrialScene, decompose};
 use langshape_schema::grasp_labels::{GraspLabelRecord, grasp_labels_to_batch};
 use langshape_schema::grasps::{GraspRecord, grasps_from_batch};
-use langshape_schema::tables::{mesh_labels_from_batch, objects_from_batch};
 use rayon::prelude::*;
 
-use super::label_transfer::load_scaled;
-use super::{map_objects, quarantine, read_upstream, table_err};
+use super::{
+    load_labelled_mesh, map_objects, quarantine, read_labelled_objects, read_upstream, table_err,
+};
 use crate::engine::{EngineError, ShardResult, Step, StepInput, TableSpec};
 use crate::manifest::Manifest;
 
@@ -66,10 +66,7 @@ impl Step for GraspLabel {
 
     fn run(&self, input: &StepInput<'_>) -> Result<ShardResult, EngineError> {
         let (i, n) = (input.shard.index, input.shard.count);
-        let objects = objects_from_batch(&read_upstream(input, "objects", true)?)
-            .map_err(table_err(input.dir.table("objects", true, i, n)))?;
-        let labels = mesh_labels_from_batch(&read_upstream(input, "mesh_labels", true)?)
-            .map_err(table_err(input.dir.table("mesh_labels", true, i, n)))?;
+        let pairs = read_labelled_objects(input)?;
         let grasps = grasps_from_batch(&read_upstream(input, "grasps", true)?)
             .map_err(table_err(input.dir.table("grasps", true, i, n)))?;
         let mut by_object: BTreeMap<&str, Vec<&GraspRecord>> = BTreeMap::new();
@@ -78,7 +75,6 @@ impl Step for GraspLabel {
         }
         let params = &input.manifest.grasp_label;
         let cache = input.dir.root.join("_cache").join("vhacd");
-        let pairs: Vec<_> = objects.iter().zip(labels.iter()).collect();
         let (per_object, quarantined) = map_objects(input, &pairs, |(rec, lab)| {
             let rows = by_object
                 .get(rec.object_id.as_str())
@@ -87,15 +83,7 @@ impl Step for GraspLabel {
             if rows.is_empty() {
                 return Ok(Vec::new());
             }
-            let (mesh, _) = load_scaled(input, NAME, rec)?;
-            if lab.object_id != rec.object_id || lab.face_labels.len() != mesh.triangles.len() {
-                return Err(quarantine(
-                    NAME,
-                    &rec.object_id,
-                    &rec.mesh_path,
-                    "face labels do not match the mesh; the source changed since label transfer",
-                ));
-            }
+            let mesh = load_labelled_mesh(input, NAME, rec, lab)?;
             let fail =
                 |e: &dyn std::fmt::Display| quarantine(NAME, &rec.object_id, &rec.mesh_path, e);
             let (d, _) = cached_decomposition(&cache, &mesh, params).map_err(|e| fail(&e))?;

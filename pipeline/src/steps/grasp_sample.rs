@@ -9,10 +9,9 @@ use langshape_geometry::{Pose, pose_from_row_major};
 use langshape_schema::grasps::{
     GraspPartRecord, GraspRecord, grasp_parts_to_batch, grasps_to_batch,
 };
-use langshape_schema::tables::{TableError, mesh_labels_from_batch, objects_from_batch};
+use langshape_schema::tables::TableError;
 
-use super::label_transfer::load_scaled;
-use super::{map_objects, quarantine, read_upstream, table_err};
+use super::{load_labelled_mesh, map_objects, quarantine, read_labelled_objects, table_err};
 use crate::engine::{EngineError, ShardResult, Step, StepInput, TableSpec};
 use crate::manifest::Manifest;
 use crate::writer::read_parquet_columns;
@@ -57,31 +56,15 @@ impl Step for GraspSample {
 
     fn run(&self, input: &StepInput<'_>) -> Result<ShardResult, EngineError> {
         let (i, n) = (input.shard.index, input.shard.count);
-        let objects = objects_from_batch(&read_upstream(input, "objects", true)?)
-            .map_err(table_err(input.dir.table("objects", true, i, n)))?;
-        let labels = mesh_labels_from_batch(&read_upstream(input, "mesh_labels", true)?)
-            .map_err(table_err(input.dir.table("mesh_labels", true, i, n)))?;
+        let pairs = read_labelled_objects(input)?;
         let clouds_path = input.dir.table("clouds", true, i, n);
         let clouds = read_parquet_columns(
             &clouds_path,
             &["object_id", "placement", "world_from_object"],
         )?;
         let placements = placements_by_object(&clouds).map_err(table_err(clouds_path))?;
-        let pairs: Vec<_> = objects.iter().zip(labels.iter()).collect();
         let (per_object, quarantined) = map_objects(input, &pairs, |(rec, lab)| {
-            let (mesh, _) = load_scaled(input, NAME, rec)?;
-            if lab.object_id != rec.object_id || lab.face_labels.len() != mesh.triangles.len() {
-                return Err(quarantine(
-                    NAME,
-                    &rec.object_id,
-                    &rec.mesh_path,
-                    format!(
-                        "face labels ({}) do not match the mesh ({} faces); the source changed since label transfer",
-                        lab.face_labels.len(),
-                        mesh.triangles.len()
-                    ),
-                ));
-            }
+            let mesh = load_labelled_mesh(input, NAME, rec, lab)?;
             let world_from_object = placements
                 .get(rec.object_id.as_str())
                 .map(Vec::as_slice)

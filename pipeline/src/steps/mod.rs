@@ -8,6 +8,9 @@ pub mod label_transfer;
 pub mod language;
 pub mod render;
 
+use langshape_geometry::Mesh;
+use langshape_schema::ObjectRecord;
+use langshape_schema::tables::{MeshLabelsRecord, mesh_labels_from_batch, objects_from_batch};
 use rayon::prelude::*;
 
 use crate::engine::{EngineError, Quarantine, Step, StepInput};
@@ -72,6 +75,42 @@ pub(crate) fn table_err(
     path: std::path::PathBuf,
 ) -> impl FnOnce(langshape_schema::tables::TableError) -> EngineError {
     move |source| EngineError::Table { path, source }
+}
+
+/// The shard's `objects` rows paired with their `mesh_labels` rows (label_transfer writes
+/// both in the same order; a mismatch is caught per object by [`load_labelled_mesh`]).
+pub(crate) fn read_labelled_objects(
+    input: &StepInput<'_>,
+) -> Result<Vec<(ObjectRecord, MeshLabelsRecord)>, EngineError> {
+    let (i, n) = (input.shard.index, input.shard.count);
+    let objects = objects_from_batch(&read_upstream(input, "objects", true)?)
+        .map_err(table_err(input.dir.table("objects", true, i, n)))?;
+    let labels = mesh_labels_from_batch(&read_upstream(input, "mesh_labels", true)?)
+        .map_err(table_err(input.dir.table("mesh_labels", true, i, n)))?;
+    Ok(objects.into_iter().zip(labels).collect())
+}
+
+/// An object's mesh in the object frame, checked against its transferred face labels.
+pub(crate) fn load_labelled_mesh(
+    input: &StepInput<'_>,
+    stage: &str,
+    rec: &ObjectRecord,
+    labels: &MeshLabelsRecord,
+) -> Result<Mesh, Quarantine> {
+    let (mesh, _) = label_transfer::load_scaled(input, stage, rec)?;
+    if labels.object_id != rec.object_id || labels.face_labels.len() != mesh.triangles.len() {
+        return Err(quarantine(
+            stage,
+            &rec.object_id,
+            &rec.mesh_path,
+            format!(
+                "face labels ({}) do not match the mesh ({} faces); the source changed since label transfer",
+                labels.face_labels.len(),
+                mesh.triangles.len()
+            ),
+        ));
+    }
+    Ok(mesh)
 }
 
 /// Finds an object's index in the catalog (ids are sorted).

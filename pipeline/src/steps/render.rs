@@ -1,10 +1,9 @@
 //! Step `render`: the 13 observations of every object (full cloud plus 3 placements x 4
 //! views by BVH ray casting), written as the public `clouds` table.
 
-use langshape_schema::tables::{clouds_to_batch, mesh_labels_from_batch, objects_from_batch};
+use langshape_schema::tables::clouds_to_batch;
 
-use super::label_transfer::load_scaled;
-use super::{map_objects, quarantine, read_upstream, table_err};
+use super::{load_labelled_mesh, map_objects, quarantine, read_labelled_objects, table_err};
 use crate::engine::{EngineError, ShardResult, Step, StepInput, TableSpec};
 use crate::manifest::Manifest;
 
@@ -43,25 +42,9 @@ impl Step for Render {
 
     fn run(&self, input: &StepInput<'_>) -> Result<ShardResult, EngineError> {
         let (i, n) = (input.shard.index, input.shard.count);
-        let objects = objects_from_batch(&read_upstream(input, "objects", true)?)
-            .map_err(table_err(input.dir.table("objects", true, i, n)))?;
-        let labels = mesh_labels_from_batch(&read_upstream(input, "mesh_labels", true)?)
-            .map_err(table_err(input.dir.table("mesh_labels", true, i, n)))?;
-        let pairs: Vec<_> = objects.iter().zip(labels.iter()).collect();
+        let pairs = read_labelled_objects(input)?;
         let (clouds, quarantined) = map_objects(input, &pairs, |(rec, lab)| {
-            let (mesh, _) = load_scaled(input, NAME, rec)?;
-            if lab.object_id != rec.object_id || lab.face_labels.len() != mesh.triangles.len() {
-                return Err(quarantine(
-                    NAME,
-                    &rec.object_id,
-                    &rec.mesh_path,
-                    format!(
-                        "face labels ({}) do not match the mesh ({} faces); the source changed since label transfer",
-                        lab.face_labels.len(),
-                        mesh.triangles.len()
-                    ),
-                ));
-            }
+            let mesh = load_labelled_mesh(input, NAME, rec, lab)?;
             langshape_render::render_object(
                 &mesh,
                 &lab.face_labels,

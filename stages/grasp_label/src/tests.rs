@@ -12,32 +12,7 @@ use rayon::prelude::*;
 use crate::{Decomposition, FailureReason, LabelParams, TrialScene, UserGripper, decompose};
 
 fn cube(half: f32) -> Mesh {
-    let h = half;
-    let v = vec![
-        [-h, -h, -h],
-        [h, -h, -h],
-        [h, h, -h],
-        [-h, h, -h],
-        [-h, -h, h],
-        [h, -h, h],
-        [h, h, h],
-        [-h, h, h],
-    ];
-    let t = vec![
-        [0, 2, 1],
-        [0, 3, 2],
-        [4, 5, 6],
-        [4, 6, 7],
-        [0, 1, 5],
-        [0, 5, 4],
-        [2, 3, 7],
-        [2, 7, 6],
-        [1, 2, 6],
-        [1, 6, 5],
-        [0, 4, 7],
-        [0, 7, 3],
-    ];
-    Mesh::new(v, t)
+    langshape_geometry::shapes::box_mesh([half as f64; 3])
 }
 
 /// A grasp frame from its approach (x) and closing (y) axes at `at`.

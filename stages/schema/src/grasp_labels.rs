@@ -6,8 +6,9 @@ use std::sync::Arc;
 use arrow::array::{
     Array, ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt8Array, UInt32Array,
 };
-use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+use arrow::datatypes::{DataType, Schema, SchemaRef};
 
+use crate::arrow_util::{col, f};
 use crate::tables::TableError;
 
 /// Failure reasons, as written in `failure_reason`.
@@ -50,10 +51,6 @@ pub struct GraspLabelRecord {
     pub friction: f64,
     pub density_kg_m3: f64,
     pub convex_pieces: u32,
-}
-
-fn f(name: &str, dt: DataType, nullable: bool) -> Field {
-    Field::new(name, dt, nullable)
 }
 
 /// Schema of the `grasp_labels` table.
@@ -115,16 +112,6 @@ pub fn grasp_labels_to_batch(rows: &[GraspLabelRecord]) -> Result<RecordBatch, T
         u32s(|r| r.convex_pieces),
     ];
     Ok(RecordBatch::try_new(grasp_labels_schema(), columns)?)
-}
-
-fn col<'a, T: 'static>(
-    b: &'a RecordBatch,
-    column: &'static str,
-    expected: &'static str,
-) -> Result<&'a T, TableError> {
-    b.column_by_name(column)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .ok_or(TableError::Column { column, expected })
 }
 
 pub fn grasp_labels_from_batch(b: &RecordBatch) -> Result<Vec<GraspLabelRecord>, TableError> {
