@@ -159,6 +159,17 @@ pub fn write_parquet(
 
 /// Reads a whole Parquet file into one batch.
 pub fn read_parquet(path: &Path) -> Result<RecordBatch, WriterError> {
+    read_projected(path, None)
+}
+
+/// Reads only the named top-level columns of a Parquet file into one batch (a stage that
+/// needs poses from `clouds` should not decode 60k points per object).
+pub fn read_parquet_columns(path: &Path, columns: &[&str]) -> Result<RecordBatch, WriterError> {
+    read_projected(path, Some(columns))
+}
+
+fn read_projected(path: &Path, columns: Option<&[&str]>) -> Result<RecordBatch, WriterError> {
+    use arrow::array::RecordBatchReader;
     let file = File::open(path).map_err(|source| WriterError::Io {
         path: path.to_path_buf(),
         source,
@@ -167,20 +178,23 @@ pub fn read_parquet(path: &Path) -> Result<RecordBatch, WriterError> {
         path: path.to_path_buf(),
         source,
     };
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(rerr)?;
-    let schema = builder.schema().clone();
-    let reader = builder.with_batch_size(8192).build().map_err(rerr)?;
-    let mut batches = Vec::new();
-    for b in reader {
-        batches.push(b.map_err(|source| WriterError::Arrow {
-            path: path.to_path_buf(),
-            source,
-        })?);
-    }
-    concat_batches(&schema, &batches).map_err(|source| WriterError::Arrow {
+    let aerr = |source| WriterError::Arrow {
         path: path.to_path_buf(),
         source,
-    })
+    };
+    let mut builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(rerr)?;
+    if let Some(columns) = columns {
+        let mask = parquet::arrow::ProjectionMask::columns(
+            builder.parquet_schema(),
+            columns.iter().copied(),
+        );
+        builder = builder.with_projection(mask);
+    }
+    let reader = builder.with_batch_size(8192).build().map_err(rerr)?;
+    // The reader's schema is the projected one (the builder's is the file's).
+    let schema = reader.schema();
+    let batches = reader.collect::<Result<Vec<_>, _>>().map_err(aerr)?;
+    concat_batches(&schema, &batches).map_err(aerr)
 }
 
 /// The key-value metadata of a Parquet file.
@@ -204,52 +218,6 @@ pub fn read_parquet_metadata(path: &Path) -> Result<Vec<(String, String)>, Write
                 .collect()
         })
         .unwrap_or_default())
-}
-
-/// Reads only the named top-level columns of a Parquet file into one batch (a stage that
-/// needs poses from `clouds` should not decode 60k points per object).
-pub fn read_parquet_columns(path: &Path, columns: &[&str]) -> Result<RecordBatch, WriterError> {
-    let file = File::open(path).map_err(|source| WriterError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let rerr = |source| WriterError::Read {
-        path: path.to_path_buf(),
-        source,
-    };
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(rerr)?;
-    let mask =
-        parquet::arrow::ProjectionMask::columns(builder.parquet_schema(), columns.iter().copied());
-    let builder = builder.with_projection(mask);
-    let schema = builder.schema().clone();
-    let projected: Vec<usize> = columns
-        .iter()
-        .filter_map(|c| schema.index_of(c).ok())
-        .collect();
-    let schema =
-        std::sync::Arc::new(
-            schema
-                .project(&projected)
-                .map_err(|source| WriterError::Arrow {
-                    path: path.to_path_buf(),
-                    source,
-                })?,
-        );
-    let reader = builder.with_batch_size(8192).build().map_err(rerr)?;
-    let mut batches = Vec::new();
-    for b in reader {
-        batches.push(b.map_err(|source| WriterError::Arrow {
-            path: path.to_path_buf(),
-            source,
-        })?);
-    }
-    if let Some(first) = batches.first() {
-        return concat_batches(&first.schema(), &batches).map_err(|source| WriterError::Arrow {
-            path: path.to_path_buf(),
-            source,
-        });
-    }
-    Ok(RecordBatch::new_empty(schema))
 }
 
 #[cfg(test)]
@@ -278,6 +246,9 @@ mod tests {
         assert_eq!(w1.sha256, sha256_hex(&b1));
         let back = mesh_labels_from_batch(&read_parquet(&p).unwrap()).unwrap();
         assert_eq!(back, rows);
+        let ids = read_parquet_columns(&p, &["object_id"]).unwrap();
+        assert_eq!((ids.num_columns(), ids.num_rows()), (1, rows.len()));
+        assert_eq!(ids.schema().field(0).name(), "object_id");
         assert!(read_parquet_metadata(&p).unwrap().contains(&meta[0]));
         // No temp file is left beside the committed one.
         let names: Vec<_> = std::fs::read_dir(p.parent().unwrap())
