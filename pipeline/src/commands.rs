@@ -151,12 +151,12 @@ pub fn print_status(s: &BuildStatus, dir: Option<&Path>) {
         s.name, s.objects_in_source, s.source_issues, s.shards
     );
     println!(
-        "{:<16} {:<16} {:>6} {:>6} {:>8} {:>9} {:>12}",
+        "{:<16} {:<22} {:>6} {:>6} {:>8} {:>9} {:>12}",
         "stage", "after", "done", "stale", "missing", "objects", "quarantined"
     );
     for st in &s.stages {
         println!(
-            "{:<16} {:<16} {:>6} {:>6} {:>8} {:>9} {:>12}",
+            "{:<16} {:<22} {:>6} {:>6} {:>8} {:>9} {:>12}",
             st.stage,
             if st.deps.is_empty() {
                 "-".to_string()
