@@ -111,6 +111,19 @@ fn table_files(root: &Path, table: &str) -> Vec<PathBuf> {
     v
 }
 
+/// Every row of one table of a build, decoded by a schema reader.
+fn read_rows<T, E: std::fmt::Debug>(
+    root: &Path,
+    table: &str,
+    decode: fn(&arrow::array::RecordBatch) -> Result<Vec<T>, E>,
+) -> Vec<T> {
+    table_files(root, table)
+        .iter()
+        .flat_map(|f| read_batches(f))
+        .flat_map(|b| decode(&b).unwrap())
+        .collect()
+}
+
 fn quarantine_lines(root: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(root.join("_state/quarantine.jsonl"))
         .unwrap_or_default()
@@ -670,11 +683,13 @@ fn mesh_folder_objects_build_with_their_group_labels() {
         out.to_str().unwrap(),
         "--quiet",
     ]);
-    let objects: Vec<_> = table_files(&out, "objects")
-        .iter()
-        .flat_map(|f| read_batches(f))
-        .flat_map(|b| langshape_schema::tables::objects_from_batch(&b).unwrap())
-        .collect();
+    let objects: Vec<_> = read_rows(
+        &out,
+        "objects",
+        langshape_schema::tables::objects_from_batch,
+    )
+    .into_iter()
+    .collect();
     assert_eq!(objects.len(), 2);
     for o in &objects {
         assert_eq!(o.source_kind, "mesh-folder");
@@ -682,10 +697,8 @@ fn mesh_folder_objects_build_with_their_group_labels() {
         assert_eq!(labels, vec![36, 37], "{o:?}");
         assert!(o.parts.iter().all(|p| p.face_count == 12));
     }
-    let clouds: Vec<_> = table_files(&out, "clouds")
-        .iter()
-        .flat_map(|f| read_batches(f))
-        .flat_map(|b| langshape_schema::tables::clouds_from_batch(&b).unwrap())
+    let clouds: Vec<_> = read_rows(&out, "clouds", langshape_schema::tables::clouds_from_batch)
+        .into_iter()
         .collect();
     assert_eq!(clouds.len(), 26);
     for c in &clouds {
@@ -729,11 +742,13 @@ fn normal_variant_of_the_annotations_builds_the_same_objects() {
         out.to_str().unwrap(),
         "--quiet",
     ]);
-    let objects: Vec<_> = table_files(&out, "objects")
-        .iter()
-        .flat_map(|f| read_batches(f))
-        .flat_map(|b| langshape_schema::tables::objects_from_batch(&b).unwrap())
-        .collect();
+    let objects: Vec<_> = read_rows(
+        &out,
+        "objects",
+        langshape_schema::tables::objects_from_batch,
+    )
+    .into_iter()
+    .collect();
     assert_eq!(objects.len(), 2);
     for o in &objects {
         assert_eq!(o.source_kind, "shapenet-normal");
@@ -1009,17 +1024,21 @@ fn build_samples_grasps_on_every_part_with_contacts_on_that_part() {
     let m = manifest(tmp.path(), "grasps", &["mug", "knife", "table"], 2, "");
     let out = tmp.path().join("out");
     ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    let objects: Vec<langshape_schema::ObjectRecord> = table_files(&out, "objects")
-        .iter()
-        .flat_map(|p| read_batches(p))
-        .flat_map(|b| langshape_schema::tables::objects_from_batch(&b).unwrap())
-        .collect();
-    let labels: BTreeMap<String, Vec<u8>> = table_files(&out, "mesh_labels")
-        .iter()
-        .flat_map(|p| read_batches(p))
-        .flat_map(|b| langshape_schema::tables::mesh_labels_from_batch(&b).unwrap())
-        .map(|r| (r.object_id, r.face_labels))
-        .collect();
+    let objects: Vec<langshape_schema::ObjectRecord> = read_rows(
+        &out,
+        "objects",
+        langshape_schema::tables::objects_from_batch,
+    )
+    .into_iter()
+    .collect();
+    let labels: BTreeMap<String, Vec<u8>> = read_rows(
+        &out,
+        "mesh_labels",
+        langshape_schema::tables::mesh_labels_from_batch,
+    )
+    .into_iter()
+    .map(|r| (r.object_id, r.face_labels))
+    .collect();
     let grasps = grasp_rows(&out);
     assert_eq!(objects.len(), 3);
     let mut per_part: BTreeMap<(String, u8), Vec<&langshape_schema::grasps::GraspRecord>> =
@@ -1042,13 +1061,14 @@ fn build_samples_grasps_on_every_part_with_contacts_on_that_part() {
             .or_default()
             .push(g);
     }
-    let summaries: BTreeMap<(String, u8), langshape_schema::grasps::GraspPartRecord> =
-        table_files(&out, "grasp_parts")
-            .iter()
-            .flat_map(|p| read_batches(p))
-            .flat_map(|b| langshape_schema::grasps::grasp_parts_from_batch(&b).unwrap())
-            .map(|r| ((r.object_id.clone(), r.part_label), r))
-            .collect();
+    let summaries: BTreeMap<(String, u8), langshape_schema::grasps::GraspPartRecord> = read_rows(
+        &out,
+        "grasp_parts",
+        langshape_schema::grasps::grasp_parts_from_batch,
+    )
+    .into_iter()
+    .map(|r| ((r.object_id.clone(), r.part_label), r))
+    .collect();
     for o in &objects {
         for p in o.parts.iter().filter(|p| p.face_count > 0) {
             // Every sampled part is on record, grasps or not.
