@@ -23,7 +23,7 @@ pub use checkpoint::{CheckpointMeta, load_checkpoint, save_checkpoint};
 pub use metrics::{GroundingMetrics, MetricsReport, sample_iou};
 pub use model::{
     FpConfig, GroundingBatch, GroundingConfig, GroundingModel, PointHierarchy, SaConfig, Trainer,
-    bce_with_logits, normalize_unit_sphere,
+    bce_with_logits, normalize_unit_sphere, seeded_init,
 };
 pub use text::{SentenceEncoder, minilm_dir_in_venv};
 

@@ -473,39 +473,9 @@ impl GroundingModel {
         Ok(model)
     }
 
-    /// Overwrites every variable from the config's seed, in sorted name order: weights
-    /// [out, in] uniform in +-sqrt(6 / in) (He, for the ReLU layers), biases in +-1/sqrt(in).
+    /// Overwrites every variable from the config's seed (see [`seeded_init`]).
     fn reinitialise(&self) -> Result<(), GroundingError> {
-        let data = self
-            .varmap
-            .data()
-            .lock()
-            .map_err(|_| GroundingError::Config("variable map lock poisoned".into()))?;
-        let mut names: Vec<&String> = data.keys().collect();
-        names.sort();
-        let mut rng = Rng::from_u64(self.config.seed);
-        for name in names {
-            let var = &data[name];
-            let dims = var.dims().to_vec();
-            let fan_in = if dims.len() == 2 {
-                dims[1]
-            } else {
-                // a bias: its layer's weight has the fan-in
-                let weight = name.trim_end_matches("bias").to_owned() + "weight";
-                data.get(&weight)
-                    .map_or(1, |w| w.dims().get(1).copied().unwrap_or(1))
-            };
-            let bound = if dims.len() == 2 {
-                (6.0 / fan_in as f64).sqrt()
-            } else {
-                1.0 / (fan_in as f64).sqrt()
-            };
-            let values: Vec<f32> = (0..var.elem_count())
-                .map(|_| rng.range(-bound, bound) as f32)
-                .collect();
-            var.set(&Tensor::from_vec(values, dims, &self.device)?)?;
-        }
-        Ok(())
+        seeded_init(&self.varmap, self.config.seed, &self.device)
     }
 
     pub fn device(&self) -> &Device {
@@ -613,6 +583,42 @@ impl GroundingModel {
             .map(|row| row.into_iter().map(|x| x > 0.0).collect())
             .collect())
     }
+}
+
+/// Overwrites every variable of `varmap` from `seed`, in sorted name order: weights
+/// [out, in] uniform in +-sqrt(6 / in) (He, for the ReLU layers), biases in +-1/sqrt(in).
+/// Every trainable module of this crate initialises through it, because candle's CPU generator
+/// cannot be seeded.
+pub fn seeded_init(varmap: &VarMap, seed: u64, device: &Device) -> Result<(), GroundingError> {
+    let data = varmap
+        .data()
+        .lock()
+        .map_err(|_| GroundingError::Config("variable map lock poisoned".into()))?;
+    let mut names: Vec<&String> = data.keys().collect();
+    names.sort();
+    let mut rng = Rng::from_u64(seed);
+    for name in names {
+        let var = &data[name];
+        let dims = var.dims().to_vec();
+        let fan_in = if dims.len() == 2 {
+            dims[1]
+        } else {
+            // a bias: its layer's weight has the fan-in
+            let weight = name.trim_end_matches("bias").to_owned() + "weight";
+            data.get(&weight)
+                .map_or(1, |w| w.dims().get(1).copied().unwrap_or(1))
+        };
+        let bound = if dims.len() == 2 {
+            (6.0 / fan_in as f64).sqrt()
+        } else {
+            1.0 / (fan_in as f64).sqrt()
+        };
+        let values: Vec<f32> = (0..var.elem_count())
+            .map(|_| rng.range(-bound, bound) as f32)
+            .collect();
+        var.set(&Tensor::from_vec(values, dims, device)?)?;
+    }
+    Ok(())
 }
 
 /// Adam (candle's AdamW with zero weight decay, i.e. plain Adam as in the paper).
