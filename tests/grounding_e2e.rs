@@ -1,71 +1,47 @@
 //! End-to-end test of `langshape train-grounding` and `langshape eval` over a real build of
-//! one procedural mug: training writes a checkpoint naming the build's dataset.json, a second
-//! run resumes instead of starting over, eval reports the four metrics as JSON, and a
-//! checkpoint of another dataset is refused. Needs all-MiniLM-L6-v2 (run scripts/setup.sh).
+//! one procedural mug: training from the manifest's `[grounding]` section writes a checkpoint
+//! naming the build's dataset.json, a resumed run takes exactly the steps an uninterrupted one
+//! takes (Adam's moments are in the checkpoint), a changed setting or another dataset is
+//! refused, and eval lays the metrics out as the paper's Table I. Needs all-MiniLM-L6-v2 (run
+//! scripts/setup.sh).
 
 // Test helpers outside #[test] functions fail loudly by design.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::process::{Command, Output};
+mod support;
 
-const BIN: &str = env!("CARGO_BIN_EXE_langshape");
+use support::{err, langshape, ok};
 
-fn langshape(args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-        .env_remove("RUST_LOG")
-        .output()
-        .expect("run langshape")
+fn meta(model: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(model.join("checkpoint.json")).unwrap()).unwrap()
 }
 
-fn ok(args: &[&str]) -> (String, String) {
-    let out = langshape(args);
-    assert!(
-        out.status.success(),
-        "langshape {args:?} failed (all-MiniLM-L6-v2 missing? run scripts/setup.sh):\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+fn weights(model: &std::path::Path) -> Vec<u8> {
+    let m = meta(model);
+    std::fs::read(model.join(m["weights_file"].as_str().unwrap())).unwrap()
 }
 
 #[test]
-fn train_resume_and_eval_on_a_one_mug_build() {
+fn train_resume_select_and_eval_on_a_one_mug_build() {
     let tmp = tempfile::tempdir().unwrap();
-    let manifest = tmp.path().join("mug.toml");
-    std::fs::write(
-        &manifest,
-        "[build]\nname = \"mug\"\nseed = 11\nshards = 1\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\"]\n",
-    )
-    .unwrap();
+    // a mug's 2 parts x 2 known_all sentences give 4 examples, capped at 3 per epoch:
+    // batches of 2 and 1
+    let manifest = support::manifest(
+        tmp.path(),
+        "mug",
+        &["mug"],
+        1,
+        "[grounding]\nmodes = [\"known_all\"]\nepochs = 1\nbatch_size = 2\nmax_examples_per_epoch = 3\n",
+    );
     let build = tmp.path().join("build");
+    let (b, man) = (build.to_str().unwrap(), manifest.to_str().unwrap());
+    ok(&["build", man, "--out", b, "--quiet"]);
     let model = tmp.path().join("model");
-    let (b, m) = (build.to_str().unwrap(), model.to_str().unwrap());
-    ok(&["build", manifest.to_str().unwrap(), "--out", b, "--quiet"]);
-    // one object: every part-wise key is in train (1 -> 1/0/0); a mug's 2 parts x 2
-    // known_all sentences give 4 examples, capped at 3: batches of 2 and 1
-    let args = [
-        "train-grounding",
-        b,
-        "--out",
-        m,
-        "--epochs",
-        "1",
-        "--batch-size",
-        "2",
-        "--max-examples",
-        "3",
-        "--modes",
-        "known_all",
-    ];
-    let (stdout, _) = ok(&args);
-    assert!(stdout.contains("Part avg IoU"), "{stdout}");
-    let meta: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(model.join("checkpoint.json")).unwrap())
-            .unwrap();
+    let m = model.to_str().unwrap();
+    let stdout = ok(&["train-grounding", man, "--data", b, "--out", m]);
+    // one object: every part-wise key is in train, so there is no validation split
+    assert!(stdout.contains("no validation split"), "{stdout}");
+    let first = meta(&model);
     let digest = {
         use sha2::Digest;
         let d = sha2::Sha256::digest(std::fs::read(build.join("dataset.json")).unwrap());
@@ -74,49 +50,78 @@ fn train_resume_and_eval_on_a_one_mug_build() {
             d.iter().map(|b| format!("{b:02x}")).collect::<String>()
         )
     };
-    assert_eq!(meta["dataset_fingerprint"], digest.as_str());
-    assert_eq!(meta["epoch"], 1);
-    assert_eq!(meta["step"], 2);
-    assert!(model.join("model.safetensors").is_file());
-    let weights = std::fs::read(model.join("model.safetensors")).unwrap();
-    // resuming at the epoch cap trains nothing and leaves the weights alone
-    let (_, stderr) = ok(&args);
-    assert!(stderr.contains("resuming"), "{stderr}");
-    assert_eq!(
-        std::fs::read(model.join("model.safetensors")).unwrap(),
-        weights
-    );
-    // eval writes the four metrics
-    let json = tmp.path().join("eval.json");
+    assert_eq!(first["dataset_fingerprint"], digest.as_str());
+    assert_eq!((first["epoch"].as_u64(), first["step"].as_u64()), (Some(1), Some(2)));
+    assert_eq!(first["training"]["method"], "langpartgpd");
+    assert_eq!(first["training"]["modes"][0], "known_all");
+    assert!(model.join(first["optimizer_file"].as_str().unwrap()).is_file());
+    assert!(model.join("best/checkpoint.json").is_file());
+
+    // resuming to 2 epochs from the build folder (its recorded manifest) continues the run ...
+    let out = langshape(&["train-grounding", b, "--out", m, "--epochs", "2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("resuming"));
+    assert_eq!(meta(&model)["step"], 4);
+    // ... to the same weights as 2 epochs in one go
+    let straight = tmp.path().join("straight");
     ok(&[
+        "train-grounding",
+        man,
+        "--data",
+        b,
+        "--out",
+        straight.to_str().unwrap(),
+        "--epochs",
+        "2",
+    ]);
+    assert_eq!(weights(&model), weights(&straight));
+    // at the epoch cap nothing is trained and the weights stay
+    let before = weights(&model);
+    ok(&["train-grounding", b, "--out", m, "--epochs", "2"]);
+    assert_eq!(weights(&model), before);
+    // another learning rate is another run
+    let e = err(&["train-grounding", b, "--out", m, "--epochs", "3", "--lr", "0.01"]);
+    assert!(e.contains("learning_rate"), "{e}");
+    let e = err(&["train-grounding", b, "--out", m, "--modes", "no_such_mode"]);
+    assert!(e.contains("no_such_mode"), "{e}");
+
+    // eval: Table I rows with the four metrics, as text and JSON
+    let json = tmp.path().join("eval.json");
+    let text = ok(&[
         "eval",
         b,
         "--model",
         m,
         "--split",
         "train",
-        "--modes",
-        "known_all",
+        "--paper",
         "--json",
         json.to_str().unwrap(),
     ]);
+    assert!(text.contains("Table I") && text.contains("LangPartGPD"), "{text}");
+    assert!(text.contains("(0.640)"), "the paper's part-wise Part avg IoU: {text}");
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let row = &r["rows"][0];
     for key in [
         "accuracy",
         "part_avg_iou",
         "object_avg_iou",
         "instance_avg_iou",
     ] {
-        let v = r[key].as_f64().unwrap();
+        let v = row["metrics"][key].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&v), "{key} = {v}");
     }
-    assert!(r["samples"].as_u64().unwrap() > 0);
+    assert!(row["metrics"]["samples"].as_u64().unwrap() > 0);
+    assert_eq!(row["group"], "Part-wise");
+    // Table II evaluates the model per language mode; the one-mug build has them all
+    let text = ok(&["eval", b, "--model", m, "--split", "train", "--table", "II"]);
+    assert!(text.contains("part_object_fragment") && text.contains("known_all"), "{text}");
+
     // a checkpoint trained on another dataset is refused
-    let mut meta = meta;
-    meta["dataset_fingerprint"] = "sha256:other".into();
-    std::fs::write(model.join("checkpoint.json"), meta.to_string()).unwrap();
-    let out = langshape(&args);
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("another --out"));
+    let mut tampered = meta(&model);
+    tampered["dataset_fingerprint"] = "sha256:other".into();
+    std::fs::write(model.join("checkpoint.json"), tampered.to_string()).unwrap();
+    let e = err(&["train-grounding", b, "--out", m, "--epochs", "3"]);
+    assert!(e.contains("another --out"), "{e}");
 }

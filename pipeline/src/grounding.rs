@@ -1,24 +1,28 @@
 //! The pipeline side of the grounding model (issue 10): reads a build's `splits`, `language`
-//! and `clouds` tables into training examples, trains `langshape-grounding`'s model with
-//! checkpoints, and evaluates it with the paper's four metrics.
+//! and `clouds` tables into examples, trains `langshape-grounding`'s models (LangPartGPD and
+//! the Scratch- and Zero-grounding baselines) with resumable checkpoints and validation-IoU
+//! model selection, and evaluates them with the paper's four metrics.
 //!
-//! An example is (partial view, instructed part, sentence): the view is one of the object's
-//! partial clouds, drawn per (object, part, sentence) by a seeded hash, downsampled from its
-//! 4,096 points to the model's 2,048 by a seeded subset, normalised into the unit sphere;
-//! the mask is the view's points whose global label is the instructed part's.
+//! An example is (cloud, instructed part, sentence). The cloud is one of the object's partial
+//! views (or a placement's merged views, or the full cloud), drawn per example by a seeded
+//! hash, downsampled to the model's point count by a seeded subset and normalised into the
+//! unit sphere; the mask is the cloud's points whose global label is the instructed part's.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use candle_core::Device;
 use langshape_geometry::{Rng, SeedKey};
 use langshape_grounding::{
-    GroundingBatch, GroundingConfig, GroundingMetrics, GroundingModel, MetricsReport,
-    PointHierarchy, SentenceEncoder, Trainer, load_checkpoint, minilm_dir_in_venv,
-    normalize_unit_sphere, save_checkpoint,
+    CheckpointInfo, CheckpointMeta, GroundingBatch, GroundingConfig, GroundingMetrics,
+    GroundingModel, GroundingParams, InputKind, Method, MetricsReport, PointHierarchy,
+    SentenceEncoder, Trainer, load_checkpoint, load_optimizer_state, minilm_dir_in_venv,
+    normalize_unit_sphere, read_meta, save_checkpoint,
 };
 use langshape_schema::CloudKind;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use crate::writer::read_parquet;
 
@@ -27,6 +31,23 @@ use crate::writer::read_parquet;
 pub enum SplitMode {
     PartWise,
     ObjectWise,
+}
+
+impl SplitMode {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            SplitMode::PartWise => "part_wise",
+            SplitMode::ObjectWise => "object_wise",
+        }
+    }
+
+    /// The tables' "Split Mode" column.
+    pub fn paper_name(&self) -> &'static str {
+        match self {
+            SplitMode::PartWise => "Part-wise",
+            SplitMode::ObjectWise => "Object-wise",
+        }
+    }
 }
 
 impl std::str::FromStr for SplitMode {
@@ -42,21 +63,54 @@ impl std::str::FromStr for SplitMode {
 
 /// What to read from a build.
 #[derive(Debug, Clone)]
-pub struct ExampleFilter {
+pub struct DataSpec {
     pub split_mode: SplitMode,
     /// train, val or test
     pub split: String,
     /// language modes to keep (empty: all)
     pub modes: Vec<String>,
+    /// a compositional subset (`table`, `mug`) instead of the split column
+    pub compositional: Option<String>,
+    /// with `compositional`, the training role: `related` or `non_related`
+    pub compositional_train: String,
+    pub input: InputKind,
     pub seed: u64,
     pub num_points: usize,
 }
 
-/// One downsampled, normalised partial view.
+impl DataSpec {
+    fn selects(&self, r: &langshape_schema::splits::SplitRecord) -> bool {
+        match self.compositional.as_deref() {
+            Some(subset) => {
+                let role = match subset {
+                    "table" => r.compositional_table.as_deref(),
+                    _ => r.compositional_mug.as_deref(),
+                };
+                let wanted = match self.split.as_str() {
+                    "train" => format!("{}_train", self.compositional_train),
+                    "test" => "test".to_owned(),
+                    // the subsets have no validation role: nothing is selected
+                    _ => return false,
+                };
+                role == Some(wanted.as_str())
+            }
+            None => {
+                let split = match self.split_mode {
+                    SplitMode::PartWise => &r.part_wise,
+                    SplitMode::ObjectWise => &r.object_wise,
+                };
+                *split == self.split
+            }
+        }
+    }
+}
+
+/// One downsampled, normalised cloud.
 #[derive(Debug, Clone)]
 pub struct View {
     pub object_id: String,
     pub category: String,
+    /// the partial view's observation, the merged placement's index, or 0 for the full cloud
     pub observation: u16,
     pub points: Vec<[f32; 3]>,
     pub labels: Vec<u8>,
@@ -70,6 +124,7 @@ pub struct Example {
     pub part_label: u8,
     pub part_name: String,
     pub sentence: String,
+    pub mode: String,
 }
 
 #[derive(Debug, Default)]
@@ -85,6 +140,17 @@ impl Examples {
             .iter()
             .map(|&l| l == e.part_label)
             .collect()
+    }
+
+    /// A seeded subset of at most `n` examples (all when fewer), in their original order.
+    pub fn subset(&self, n: usize, seed: u64) -> Vec<&Example> {
+        let mut idx: Vec<usize> = (0..self.examples.len()).collect();
+        if idx.len() > n {
+            Rng::from_u64(seed).shuffle(&mut idx);
+            idx.truncate(n);
+            idx.sort_unstable();
+        }
+        idx.into_iter().map(|i| &self.examples[i]).collect()
     }
 }
 
@@ -124,25 +190,77 @@ pub fn dataset_fingerprint(dir: &Path) -> Result<String> {
     Ok(format!("sha256:{}", crate::writer::sha256_hex(&bytes)))
 }
 
+/// The clouds of one object an example may show, before downsampling.
+struct RawCloud {
+    observation: u16,
+    points: Vec<[f32; 3]>,
+    labels: Vec<u8>,
+}
+
+fn raw_clouds_of(
+    rows: Vec<langshape_schema::CloudRecord>,
+    input: InputKind,
+) -> BTreeMap<String, (String, Vec<RawCloud>)> {
+    let mut out: BTreeMap<String, (String, Vec<RawCloud>)> = BTreeMap::new();
+    // merged views: (object, placement) -> points of its views in observation order
+    let mut merged: BTreeMap<(String, u16), (String, RawCloud)> = BTreeMap::new();
+    for r in rows {
+        match (input, r.kind) {
+            (InputKind::Partial, CloudKind::Partial) | (InputKind::Full, CloudKind::Full) => {
+                out.entry(r.object_id)
+                    .or_insert_with(|| (r.category.clone(), Vec::new()))
+                    .1
+                    .push(RawCloud {
+                        observation: r.observation,
+                        points: r.points,
+                        labels: r.labels,
+                    });
+            }
+            (InputKind::Merged, CloudKind::Partial) => {
+                let placement = r.placement.unwrap_or(0);
+                let entry = merged
+                    .entry((r.object_id, placement))
+                    .or_insert_with(|| {
+                        (
+                            r.category.clone(),
+                            RawCloud {
+                                observation: placement,
+                                points: Vec::new(),
+                                labels: Vec::new(),
+                            },
+                        )
+                    });
+                // every view is in the object frame, so merging is concatenation
+                entry.1.points.extend_from_slice(&r.points);
+                entry.1.labels.extend_from_slice(&r.labels);
+            }
+            _ => {}
+        }
+    }
+    for ((object_id, _), (category, cloud)) in merged {
+        out.entry(object_id)
+            .or_insert_with(|| (category, Vec::new()))
+            .1
+            .push(cloud);
+    }
+    out
+}
+
 /// Reads the examples of one split of a build.
-pub fn load_examples(dir: &Path, filter: &ExampleFilter) -> Result<Examples> {
+pub fn load_examples(dir: &Path, spec: &DataSpec) -> Result<Examples> {
     // (object, part) keys of the split
     let mut keys: BTreeMap<(String, u8), String> = BTreeMap::new();
     for f in shard_files(dir, "splits")? {
         let rows = langshape_schema::splits::splits_from_batch(&read_parquet(&f)?)
             .with_context(|| f.display().to_string())?;
         for r in rows {
-            let split = match filter.split_mode {
-                SplitMode::PartWise => &r.part_wise,
-                SplitMode::ObjectWise => &r.object_wise,
-            };
-            if *split == filter.split {
+            if spec.selects(&r) {
                 keys.insert((r.object_id, r.part_label), r.part_name);
             }
         }
     }
-    let modes: BTreeSet<&str> = filter.modes.iter().map(String::as_str).collect();
-    let mut sentences: Vec<(String, u8, String, String)> = Vec::new(); // object, label, part, text
+    let modes: BTreeSet<&str> = spec.modes.iter().map(String::as_str).collect();
+    let mut sentences: Vec<(String, u8, String, String, String)> = Vec::new();
     for f in shard_files(dir, "language")? {
         let rows = langshape_schema::language::language_from_batch(&read_parquet(&f)?)
             .with_context(|| f.display().to_string())?;
@@ -150,7 +268,7 @@ pub fn load_examples(dir: &Path, filter: &ExampleFilter) -> Result<Examples> {
             if keys.contains_key(&(r.object_id.clone(), r.part_label))
                 && (modes.is_empty() || modes.contains(r.mode.as_str()))
             {
-                sentences.push((r.object_id, r.part_label, r.part_name, r.text));
+                sentences.push((r.object_id, r.part_label, r.part_name, r.text, r.mode));
             }
         }
     }
@@ -159,33 +277,35 @@ pub fn load_examples(dir: &Path, filter: &ExampleFilter) -> Result<Examples> {
     let mut views_of: BTreeMap<String, Vec<usize>> = BTreeMap::new();
     for f in shard_files(dir, "clouds")? {
         let batch = read_parquet(&f)?;
-        let rows = langshape_schema::tables::clouds_from_batch(&batch)
-            .with_context(|| f.display().to_string())?;
-        for r in rows {
-            if r.kind != CloudKind::Partial || !objects.contains(r.object_id.as_str()) {
-                continue;
+        let rows: Vec<_> = langshape_schema::tables::clouds_from_batch(&batch)
+            .with_context(|| f.display().to_string())?
+            .into_iter()
+            .filter(|r| objects.contains(r.object_id.as_str()))
+            .collect();
+        for (object_id, (category, clouds)) in raw_clouds_of(rows, spec.input) {
+            for c in clouds {
+                let (points, labels) =
+                    downsample(&c.points, &c.labels, spec, &object_id, c.observation)?;
+                views_of
+                    .entry(object_id.clone())
+                    .or_default()
+                    .push(out.views.len());
+                out.views.push(View {
+                    object_id: object_id.clone(),
+                    category: category.clone(),
+                    observation: c.observation,
+                    points: normalize_unit_sphere(&points),
+                    labels,
+                });
             }
-            let (points, labels) =
-                downsample(&r.points, &r.labels, filter, &r.object_id, r.observation)?;
-            views_of
-                .entry(r.object_id.clone())
-                .or_default()
-                .push(out.views.len());
-            out.views.push(View {
-                object_id: r.object_id,
-                category: r.category,
-                observation: r.observation,
-                points: normalize_unit_sphere(&points),
-                labels,
-            });
         }
     }
-    for (k, (object_id, part_label, part_name, text)) in sentences.into_iter().enumerate() {
+    for (k, (object_id, part_label, part_name, text, mode)) in sentences.into_iter().enumerate() {
         let Some(views) = views_of.get(&object_id) else {
             continue;
         };
         let seed = SeedKey {
-            build_seed: filter.seed,
+            build_seed: spec.seed,
             stage: "grounding_view",
             object_id: &object_id,
             part: i64::from(part_label),
@@ -197,63 +317,91 @@ pub fn load_examples(dir: &Path, filter: &ExampleFilter) -> Result<Examples> {
             part_label,
             part_name,
             sentence: text,
+            mode,
         });
     }
     Ok(out)
 }
 
+/// Exactly `spec.num_points` of a cloud: a seeded subset, or every point plus seeded repeats
+/// when the cloud is smaller.
 fn downsample(
     points: &[[f32; 3]],
     labels: &[u8],
-    filter: &ExampleFilter,
+    spec: &DataSpec,
     object_id: &str,
     observation: u16,
 ) -> Result<(Vec<[f32; 3]>, Vec<u8>)> {
-    let n = filter.num_points;
-    if points.len() < n || labels.len() != points.len() {
+    let n = spec.num_points;
+    if points.is_empty() || labels.len() != points.len() {
         bail!(
-            "{object_id} view {observation}: {} points, the model takes {n}",
-            points.len()
+            "{object_id} cloud {observation}: {} points and {} labels",
+            points.len(),
+            labels.len()
         );
     }
-    let mut idx: Vec<usize> = (0..points.len()).collect();
-    let mut rng = SeedKey {
-        build_seed: filter.seed,
-        stage: "grounding_downsample",
-        object_id,
-        part: 0,
-        index: u64::from(observation),
-    }
-    .rng();
-    rng.shuffle(&mut idx);
-    idx.truncate(n);
-    idx.sort_unstable();
+    let idx = sample_indices(
+        points.len(),
+        n,
+        SeedKey {
+            build_seed: spec.seed,
+            stage: "grounding_downsample",
+            object_id,
+            part: 0,
+            index: u64::from(observation),
+        }
+        .rng(),
+    );
     Ok((
         idx.iter().map(|&i| points[i]).collect(),
         idx.iter().map(|&i| labels[i]).collect(),
     ))
 }
 
-/// Options of `langshape train-grounding`.
-#[derive(Debug, Clone)]
-pub struct TrainOptions {
-    pub dir: PathBuf,
-    pub out: PathBuf,
-    pub split_mode: SplitMode,
-    pub modes: Vec<String>,
-    pub epochs: u32,
-    pub batch_size: usize,
-    pub learning_rate: f64,
-    pub seed: u64,
-    /// the frozen sentence encoder's checkpoint folder (default: MiniLM from the venv)
-    pub encoder: Option<PathBuf>,
-    /// cap on training examples per epoch (a quick run on a big build)
-    pub max_examples: Option<usize>,
+/// `n` indices into `len` items: a seeded subset in ascending order, or all of them plus
+/// seeded repeats when `len < n`.
+pub fn sample_indices(len: usize, n: usize, mut rng: Rng) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..len).collect();
+    if len >= n {
+        rng.shuffle(&mut idx);
+        idx.truncate(n);
+    } else {
+        while idx.len() < n {
+            idx.push(rng.below(len as u64) as usize);
+        }
+    }
+    idx.sort_unstable();
+    idx
+}
+
+/// A bar over examples with the running loss as its message (hidden when stderr is no terminal).
+pub fn progress_bar(len: u64, prefix: &str) -> indicatif::ProgressBar {
+    let style = indicatif::ProgressStyle::with_template(
+        "{prefix:>12} [{bar:30}] {pos}/{len} examples  {per_sec}  ETA {eta}  {msg}",
+    )
+    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+    .progress_chars("=> ");
+    indicatif::ProgressBar::new(len)
+        .with_style(style)
+        .with_prefix(prefix.to_owned())
+}
+
+/// The device named on the command line; `cuda` needs a build with the `cuda` feature.
+pub fn device(name: &str) -> Result<Device> {
+    match name {
+        "cpu" => Ok(Device::Cpu),
+        "cuda" => Device::new_cuda(0).map_err(|e| {
+            anyhow::anyhow!(
+                "--device cuda: {e} (build with `cargo build --release -p langshape --features cuda` on a machine with the CUDA toolkit)"
+            )
+        }),
+        other => bail!("--device `{other}`: expected cpu or cuda"),
+    }
 }
 
 /// The venv `scripts/setup.sh` fills, found from the working directory or the binary's
 /// checkout (`target/release/langshape` -> the repository root).
-fn default_encoder_dir() -> Result<PathBuf> {
+pub fn default_encoder_dir() -> Result<PathBuf> {
     let mut roots = vec![std::env::current_dir()?];
     if let Ok(exe) = std::env::current_exe()
         && let Some(root) = exe.ancestors().nth(3)
@@ -266,54 +414,548 @@ fn default_encoder_dir() -> Result<PathBuf> {
         }
     }
     bail!(
-        "all-MiniLM-L6-v2 not found under .tools/venv (run scripts/setup.sh, or pass --encoder DIR)"
+        "all-MiniLM-L6-v2 not found under .tools/venv (run scripts/setup.sh, or set grounding.encoder / --encoder DIR)"
     )
 }
 
-fn encoder(path: Option<&Path>) -> Result<SentenceEncoder> {
-    let dir = match path {
-        Some(p) => p.to_path_buf(),
-        None => default_encoder_dir()?,
-    };
-    SentenceEncoder::load(&dir, &candle_core::Device::Cpu)
+fn encoder_dir(path: Option<&Path>) -> Result<PathBuf> {
+    match path {
+        Some(p) => Ok(p.to_path_buf()),
+        None => default_encoder_dir(),
+    }
+}
+
+fn load_encoder(dir: &Path, device: &Device) -> Result<SentenceEncoder> {
+    SentenceEncoder::load(dir, device)
         .with_context(|| format!("loading the sentence encoder from {}", dir.display()))
+}
+
+/// How a checkpoint was trained: written into `checkpoint.json`, compared on resume, and
+/// read by `eval` to pick the test examples of the model's own split.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingRecord {
+    pub method: Method,
+    pub split_mode: String,
+    pub modes: Vec<String>,
+    pub compositional: Option<String>,
+    pub compositional_train: String,
+    pub input: InputKind,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    pub seed: u64,
+    pub epochs: u32,
+    pub max_examples_per_epoch: Option<usize>,
+    /// the sentence encoder folder's name (not its path: checkpoints move between machines)
+    pub encoder: String,
+    pub train_examples: usize,
+    pub val_examples: usize,
+    pub history: Vec<EpochRecord>,
+    pub best_epoch: Option<u32>,
+    pub best_val_part_avg_iou: Option<f64>,
+}
+
+impl TrainingRecord {
+    /// The settings a resumed run must share with the checkpoint (everything but progress).
+    fn same_setup(&self, other: &TrainingRecord) -> Option<&'static str> {
+        let pairs: [(&'static str, bool); 10] = [
+            ("method", self.method == other.method),
+            ("split_mode", self.split_mode == other.split_mode),
+            ("modes", self.modes == other.modes),
+            ("compositional", self.compositional == other.compositional),
+            (
+                "compositional_train",
+                self.compositional_train == other.compositional_train,
+            ),
+            ("input", self.input == other.input),
+            ("batch_size", self.batch_size == other.batch_size),
+            ("learning_rate", self.learning_rate == other.learning_rate),
+            ("seed", self.seed == other.seed),
+            (
+                "max_examples_per_epoch",
+                self.max_examples_per_epoch == other.max_examples_per_epoch,
+            ),
+        ];
+        pairs.into_iter().find(|(_, same)| !same).map(|(k, _)| k)
+    }
+}
+
+/// One epoch's figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpochRecord {
+    pub epoch: u32,
+    pub mean_loss: f64,
+    pub val_part_avg_iou: Option<f64>,
+    pub val_instance_avg_iou: Option<f64>,
+}
+
+/// What `langshape train-grounding` needs.
+#[derive(Debug, Clone)]
+pub struct TrainRequest {
+    /// the finished build folder
+    pub data: PathBuf,
+    /// the checkpoint folder: the last epoch here, the best validation epoch in `best/`
+    pub out: PathBuf,
+    /// the `[grounding]` section with command-line overrides applied
+    pub params: GroundingParams,
+    /// the build seed, used when `params.seed` is absent
+    pub build_seed: u64,
+    pub device: String,
+}
+
+/// What a training run ends with.
+#[derive(Debug)]
+pub struct TrainSummary {
+    pub record: TrainingRecord,
+    /// the best model's validation metrics (the last epoch's without a validation split)
+    pub report: Option<MetricsReport>,
+    pub best_dir: PathBuf,
+}
+
+/// The folder `eval` and `ground` load from a training folder: its `best/` when there is one.
+pub fn model_dir(dir: &Path) -> PathBuf {
+    let best = dir.join("best");
+    if best.join(langshape_grounding::checkpoint::META_FILE).is_file() {
+        best
+    } else {
+        dir.to_path_buf()
+    }
+}
+
+fn spec_of(params: &GroundingParams, seed: u64, split: &str) -> Result<DataSpec> {
+    Ok(DataSpec {
+        split_mode: params.split_mode.parse()?,
+        split: split.to_owned(),
+        modes: params.modes.clone(),
+        compositional: params.compositional.clone(),
+        compositional_train: params.compositional_train.clone(),
+        input: params.input,
+        seed,
+        num_points: params.num_points,
+    })
+}
+
+/// `langshape train-grounding`.
+pub fn train(req: &TrainRequest) -> Result<TrainSummary> {
+    let p = &req.params;
+    p.validate().map_err(anyhow::Error::msg)?;
+    match p.method {
+        Method::Langpartgpd | Method::Scratch => train_fused(req),
+        Method::Zero => bail!("zero-grounding training is not wired yet"),
+    }
+}
+
+fn fresh_record(p: &GroundingParams, seed: u64, encoder: &Path) -> TrainingRecord {
+    TrainingRecord {
+        method: p.method,
+        split_mode: p.split_mode.clone(),
+        modes: p.modes.clone(),
+        compositional: p.compositional.clone(),
+        compositional_train: p.compositional_train.clone(),
+        input: p.input,
+        batch_size: p.batch_size,
+        learning_rate: p.learning_rate,
+        seed,
+        epochs: p.epochs,
+        max_examples_per_epoch: p.max_examples_per_epoch,
+        encoder: encoder
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+        train_examples: 0,
+        val_examples: 0,
+        history: Vec::new(),
+        best_epoch: None,
+        best_val_part_avg_iou: None,
+    }
+}
+
+/// Reads the checkpoint in `out` if there is one, refusing one of another dataset or setup.
+fn resume_point(
+    out: &Path,
+    fingerprint: &str,
+    record: &TrainingRecord,
+    device: &Device,
+) -> Result<Option<(GroundingModel, CheckpointMeta, TrainingRecord)>> {
+    if !out.join(langshape_grounding::checkpoint::META_FILE).exists() {
+        return Ok(None);
+    }
+    let (model, meta) = load_checkpoint(out, device)
+        .with_context(|| format!("reading the checkpoint in {}", out.display()))?;
+    if meta.dataset_fingerprint != fingerprint {
+        bail!(
+            "{}: checkpoint trained on {} but this build is {fingerprint}; use another --out",
+            out.display(),
+            meta.dataset_fingerprint
+        );
+    }
+    let saved: TrainingRecord = serde_json::from_value(meta.training.clone())
+        .with_context(|| format!("{}: checkpoint.json `training`", out.display()))?;
+    if let Some(key) = saved.same_setup(record) {
+        bail!(
+            "{}: the checkpoint was trained with another `{key}`; use another --out or the same settings",
+            out.display()
+        );
+    }
+    Ok(Some((model, meta, saved)))
+}
+
+fn train_fused(req: &TrainRequest) -> Result<TrainSummary> {
+    let p = &req.params;
+    let device = device(&req.device)?;
+    let seed = p.seed.unwrap_or(req.build_seed);
+    let fingerprint = dataset_fingerprint(&req.data)?;
+    let enc_dir = encoder_dir(p.encoder.as_deref())?;
+    let mut text = TextSide::load(p, &enc_dir, &device)?;
+    let mut record = fresh_record(p, seed, &enc_dir);
+    let train_data = load_examples(&req.data, &spec_of(p, seed, "train")?)?;
+    let val_data = load_examples(&req.data, &spec_of(p, seed, "val")?)?;
+    if train_data.examples.is_empty() {
+        bail!(
+            "{}: no training examples for split {} / modes {:?}",
+            req.data.display(),
+            p.split_mode,
+            p.modes
+        );
+    }
+    let val_subset = val_data.subset(p.val_max_examples, seed ^ 0x5EED_F7A1);
+    let all_sentences: Vec<&str> = train_data
+        .examples
+        .iter()
+        .chain(val_subset.iter().copied())
+        .map(|e| e.sentence.as_str())
+        .collect();
+    text.precompute(&all_sentences)?;
+    record.train_examples = train_data.examples.len();
+    record.val_examples = val_subset.len();
+    let (model, start_epoch, mut step) =
+        match resume_point(&req.out, &fingerprint, &record, &device)? {
+            Some((model, meta, saved)) => {
+                eprintln!(
+                    "resuming from {} (epoch {}, step {})",
+                    req.out.display(),
+                    meta.epoch,
+                    meta.step
+                );
+                record.history = saved.history;
+                record.best_epoch = saved.best_epoch;
+                record.best_val_part_avg_iou = saved.best_val_part_avg_iou;
+                (model, meta.epoch, meta.step)
+            }
+            None => {
+                let mut config = GroundingConfig::paper_2048(text.embedding_dim());
+                config.num_points = p.num_points;
+                config.seed = seed;
+                (GroundingModel::new(config, &device)?, 0, 0)
+            }
+        };
+    let mut trainer = Trainer::new(model, p.learning_rate)?;
+    if step > 0 {
+        let meta = read_meta(&req.out)?;
+        if let Some(state) = load_optimizer_state(&req.out, &meta, &device)? {
+            trainer.optimizer.load_state(&state, meta.step)?;
+        }
+    }
+    eprintln!(
+        "{} on {} {}: {} training examples over {} clouds; {} validation examples",
+        p.method.paper_name(),
+        p.split_mode,
+        p.input.as_str(),
+        train_data.examples.len(),
+        train_data.views.len(),
+        val_subset.len()
+    );
+    let mut best_report = None;
+    for epoch in start_epoch..p.epochs {
+        let mut order: Vec<&Example> = train_data.examples.iter().collect();
+        Rng::from_u64(seed ^ u64::from(epoch).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+            .shuffle(&mut order);
+        if let Some(m) = p.max_examples_per_epoch {
+            order.truncate(m);
+        }
+        let bar = progress_bar(order.len() as u64, &format!("epoch {}/{}", epoch + 1, p.epochs));
+        let mut loss_sum = 0.0f64;
+        let mut batches = 0u32;
+        for chunk in order.chunks(p.batch_size) {
+            let batch = make_batch(
+                &trainer.model.config,
+                &train_data,
+                chunk,
+                &mut text,
+                true,
+                &device,
+            )?;
+            let loss = trainer.step(&batch)?;
+            loss_sum += f64::from(loss);
+            batches += 1;
+            step += 1;
+            bar.inc(chunk.len() as u64);
+            bar.set_message(format!("loss {loss:.4}"));
+        }
+        bar.finish_and_clear();
+        let val = if val_subset.is_empty() {
+            None
+        } else {
+            let mut g = FusedRef {
+                model: &trainer.model,
+                text: &mut text,
+            };
+            Some(evaluate_refs(&mut g, &val_data, &val_subset, p.batch_size, &device)?)
+        };
+        let mean_loss = loss_sum / f64::from(batches.max(1));
+        record.history.push(EpochRecord {
+            epoch: epoch + 1,
+            mean_loss,
+            val_part_avg_iou: val.as_ref().map(|v| v.part_avg_iou),
+            val_instance_avg_iou: val.as_ref().map(|v| v.instance_avg_iou),
+        });
+        let improved = match (&val, record.best_val_part_avg_iou) {
+            (Some(v), Some(best)) => v.part_avg_iou > best,
+            (Some(_), None) => true,
+            // without a validation split the last epoch is the model
+            (None, _) => true,
+        };
+        eprintln!(
+            "epoch {}/{}: mean loss {mean_loss:.4}{}{}",
+            epoch + 1,
+            p.epochs,
+            val.as_ref().map_or(String::new(), |v| format!(
+                ", val part avg IoU {:.3}, instance avg IoU {:.3}",
+                v.part_avg_iou, v.instance_avg_iou
+            )),
+            if improved && val.is_some() {
+                " (best so far)"
+            } else {
+                ""
+            }
+        );
+        if improved {
+            record.best_epoch = Some(epoch + 1);
+            record.best_val_part_avg_iou = val.as_ref().map(|v| v.part_avg_iou);
+            save_checkpoint(
+                &trainer.model,
+                None,
+                &req.out.join("best"),
+                CheckpointInfo {
+                    dataset_fingerprint: &fingerprint,
+                    epoch: epoch + 1,
+                    step,
+                    training: serde_json::to_value(&record)?,
+                },
+            )?;
+            best_report = val.clone();
+        }
+        // the last epoch with the optimiser, for resuming; its record names the best epoch
+        save_checkpoint(
+            &trainer.model,
+            Some(&trainer.optimizer),
+            &req.out,
+            CheckpointInfo {
+                dataset_fingerprint: &fingerprint,
+                epoch: epoch + 1,
+                step,
+                training: serde_json::to_value(&record)?,
+            },
+        )?;
+    }
+    Ok(TrainSummary {
+        record,
+        report: best_report,
+        best_dir: model_dir(&req.out),
+    })
+}
+
+/// The text side of a fused model: frozen sentence embeddings (cached by text) or, for
+/// Scratch-grounding, token ids for the trainable Transformer.
+pub enum TextSide {
+    Frozen(SentenceEncoder),
+}
+
+impl TextSide {
+    fn load(p: &GroundingParams, dir: &Path, device: &Device) -> Result<Self> {
+        match p.method {
+            Method::Scratch => bail!("scratch-grounding is not wired yet"),
+            _ => Ok(Self::Frozen(load_encoder(dir, device)?)),
+        }
+    }
+
+    fn precompute(&mut self, sentences: &[&str]) -> Result<()> {
+        match self {
+            TextSide::Frozen(e) => Ok(e.precompute(sentences)?),
+        }
+    }
+
+    fn embedding_dim(&self) -> usize {
+        match self {
+            TextSide::Frozen(e) => e.dim(),
+        }
+    }
 }
 
 fn make_batch(
     config: &GroundingConfig,
     data: &Examples,
     chunk: &[&Example],
-    enc: &mut SentenceEncoder,
+    text: &mut TextSide,
     with_masks: bool,
+    device: &Device,
 ) -> Result<GroundingBatch> {
     let hierarchies: Vec<PointHierarchy> = chunk
         .par_iter()
         .map(|e| PointHierarchy::build(&data.views[e.view].points, config))
         .collect::<Result<_, _>>()?;
     let texts: Vec<&str> = chunk.iter().map(|e| e.sentence.as_str()).collect();
-    let emb = enc.encode(&texts)?;
+    let emb = match text {
+        TextSide::Frozen(enc) => enc.encode(&texts)?,
+    };
     let masks: Vec<Vec<bool>> = chunk.iter().map(|e| data.mask(e)).collect();
     Ok(GroundingBatch::new(
         config,
         &hierarchies,
         &emb,
         with_masks.then_some(masks.as_slice()),
-        &candle_core::Device::Cpu,
+        device,
     )?)
 }
 
-/// Evaluates a model on examples: the paper's four metrics.
-pub fn evaluate(
-    model: &GroundingModel,
+/// Something that predicts masks for a chunk of examples.
+pub trait Grounder {
+    fn predict(
+        &mut self,
+        data: &Examples,
+        chunk: &[&Example],
+        device: &Device,
+    ) -> Result<Vec<Vec<bool>>>;
+}
+
+struct FusedRef<'a> {
+    model: &'a GroundingModel,
+    text: &'a mut TextSide,
+}
+
+impl Grounder for FusedRef<'_> {
+    fn predict(
+        &mut self,
+        data: &Examples,
+        chunk: &[&Example],
+        device: &Device,
+    ) -> Result<Vec<Vec<bool>>> {
+        let batch = make_batch(&self.model.config, data, chunk, self.text, false, device)?;
+        Ok(self.model.predict(&batch)?)
+    }
+}
+
+/// A trained model loaded for evaluation or inference.
+pub struct LoadedModel {
+    pub record: TrainingRecord,
+    pub meta: CheckpointMeta,
+    pub dir: PathBuf,
+    inner: LoadedInner,
+}
+
+enum LoadedInner {
+    Fused {
+        model: GroundingModel,
+        text: TextSide,
+    },
+}
+
+impl LoadedModel {
+    /// Loads the model a training folder selected (`best/` when present).
+    pub fn load(dir: &Path, encoder: Option<&Path>, device: &Device) -> Result<Self> {
+        let dir = model_dir(dir);
+        let meta = read_meta(&dir).with_context(|| format!("loading the model in {}", dir.display()))?;
+        let record: TrainingRecord = serde_json::from_value(meta.training.clone())
+            .with_context(|| format!("{}: checkpoint.json `training`", dir.display()))?;
+        let enc_dir = encoder_dir(encoder)?;
+        let params = GroundingParams {
+            method: record.method,
+            ..Default::default()
+        };
+        let inner = match record.method {
+            Method::Langpartgpd | Method::Scratch => {
+                let (model, _) = load_checkpoint(&dir, device)
+                    .with_context(|| format!("loading the model in {}", dir.display()))?;
+                LoadedInner::Fused {
+                    model,
+                    text: TextSide::load(&params, &enc_dir, device)?,
+                }
+            }
+            Method::Zero => bail!("zero-grounding models are not wired yet"),
+        };
+        Ok(Self {
+            record,
+            meta,
+            dir,
+            inner,
+        })
+    }
+
+    pub fn num_points(&self) -> usize {
+        self.meta.config.num_points
+    }
+
+    /// Per-point probabilities of one cloud of exactly `num_points` unit-sphere points.
+    pub fn probabilities(
+        &mut self,
+        cloud: &[[f32; 3]],
+        query: &str,
+        device: &Device,
+    ) -> Result<Vec<f32>> {
+        let data = Examples {
+            views: vec![View {
+                object_id: String::new(),
+                category: String::new(),
+                observation: 0,
+                points: cloud.to_vec(),
+                labels: vec![0; cloud.len()],
+            }],
+            examples: vec![Example {
+                view: 0,
+                part_label: 0,
+                part_name: String::new(),
+                sentence: query.to_owned(),
+                mode: String::new(),
+            }],
+        };
+        let refs: Vec<&Example> = data.examples.iter().collect();
+        match &mut self.inner {
+            LoadedInner::Fused { model, text } => {
+                let batch = make_batch(&model.config, &data, &refs, text, false, device)?;
+                let logits = model.forward(&batch)?;
+                let p = candle_nn::ops::sigmoid(&logits)?.to_vec2::<f32>()?;
+                Ok(p.into_iter().next().unwrap_or_default())
+            }
+        }
+    }
+}
+
+impl Grounder for LoadedModel {
+    fn predict(
+        &mut self,
+        data: &Examples,
+        chunk: &[&Example],
+        device: &Device,
+    ) -> Result<Vec<Vec<bool>>> {
+        match &mut self.inner {
+            LoadedInner::Fused { model, text } => FusedRef {
+                model,
+                text,
+            }
+            .predict(data, chunk, device),
+        }
+    }
+}
+
+/// The paper's four metrics of a grounder over some examples.
+pub fn evaluate_refs(
+    grounder: &mut dyn Grounder,
     data: &Examples,
-    enc: &mut SentenceEncoder,
+    examples: &[&Example],
     batch_size: usize,
+    device: &Device,
 ) -> Result<MetricsReport> {
     let mut metrics = GroundingMetrics::new();
-    let refs: Vec<&Example> = data.examples.iter().collect();
-    for chunk in refs.chunks(batch_size.max(1)) {
-        let batch = make_batch(&model.config, data, chunk, enc, false)?;
-        let predicted = model.predict(&batch)?;
+    for chunk in examples.chunks(batch_size.max(1)) {
+        let predicted = grounder.predict(data, chunk, device)?;
         for (e, p) in chunk.iter().zip(predicted) {
             let view = &data.views[e.view];
             metrics.add(&p, &data.mask(e), &e.part_name, &view.category)?;
@@ -322,158 +964,114 @@ pub fn evaluate(
     Ok(metrics.report()?)
 }
 
-/// `langshape train-grounding`: trains on the train split, reports validation IoU per
-/// epoch, checkpoints into `out` after every epoch and resumes from it (same dataset only).
-pub fn train(opts: &TrainOptions) -> Result<MetricsReport> {
-    let fingerprint = dataset_fingerprint(&opts.dir)?;
-    let mut enc = encoder(opts.encoder.as_deref())?;
-    let (model, start_epoch, mut step) = match load_checkpoint(&opts.out, &candle_core::Device::Cpu)
-    {
-        Ok((model, meta)) => {
-            if meta.dataset_fingerprint != fingerprint {
+/// Command-line overrides of the `[grounding]` section.
+#[derive(Debug, Default, Clone)]
+pub struct TrainOverrides {
+    pub method: Option<String>,
+    pub split_mode: Option<String>,
+    pub modes: Option<Vec<String>>,
+    pub compositional: Option<String>,
+    pub compositional_train: Option<String>,
+    pub input: Option<String>,
+    pub epochs: Option<u32>,
+    pub batch_size: Option<usize>,
+    pub learning_rate: Option<f64>,
+    pub seed: Option<u64>,
+    pub max_examples: Option<usize>,
+    pub val_max_examples: Option<usize>,
+    pub encoder: Option<PathBuf>,
+}
+
+impl TrainOverrides {
+    pub fn apply(self, p: &mut GroundingParams) -> Result<()> {
+        if let Some(m) = self.method {
+            p.method = m.parse().map_err(anyhow::Error::msg)?;
+        }
+        if let Some(v) = self.split_mode {
+            p.split_mode = v;
+        }
+        if let Some(v) = self.modes {
+            p.modes = v;
+        }
+        if let Some(v) = self.compositional {
+            p.compositional = Some(v);
+        }
+        if let Some(v) = self.compositional_train {
+            p.compositional_train = v;
+        }
+        if let Some(v) = self.input {
+            p.input = v.parse().map_err(anyhow::Error::msg)?;
+        }
+        if let Some(v) = self.epochs {
+            p.epochs = v;
+        }
+        if let Some(v) = self.batch_size {
+            p.batch_size = v;
+        }
+        if let Some(v) = self.learning_rate {
+            p.learning_rate = v;
+        }
+        if let Some(v) = self.seed {
+            p.seed = Some(v);
+        }
+        if let Some(v) = self.max_examples {
+            p.max_examples_per_epoch = Some(v);
+        }
+        if let Some(v) = self.val_max_examples {
+            p.val_max_examples = v;
+        }
+        if let Some(v) = self.encoder {
+            p.encoder = Some(v);
+        }
+        for mode in &p.modes {
+            if langshape_language::Mode::parse(mode).is_none() {
                 bail!(
-                    "{}: checkpoint trained on {} but {} is {fingerprint}; use another --out",
-                    opts.out.display(),
-                    meta.dataset_fingerprint,
-                    opts.dir.display()
+                    "--modes: `{mode}` is not a language mode (expected one of {})",
+                    langshape_language::Mode::ALL.map(|m| m.as_str()).join(", ")
                 );
             }
-            eprintln!(
-                "resuming from {} (epoch {}, step {})",
-                opts.out.display(),
-                meta.epoch,
-                meta.step
-            );
-            (model, meta.epoch, meta.step)
         }
-        Err(_)
-            if !opts
-                .out
-                .join(langshape_grounding::checkpoint::META_FILE)
-                .exists() =>
-        {
-            let mut config = GroundingConfig::paper_2048(enc.dim());
-            config.seed = opts.seed;
-            (
-                GroundingModel::new(config, &candle_core::Device::Cpu)?,
-                0,
-                0,
-            )
-        }
-        Err(e) => {
-            return Err(e)
-                .with_context(|| format!("reading the checkpoint in {}", opts.out.display()));
-        }
-    };
-    let filter = |split: &str| ExampleFilter {
-        split_mode: opts.split_mode,
-        split: split.to_owned(),
-        modes: opts.modes.clone(),
-        seed: opts.seed,
-        num_points: model.config.num_points,
-    };
-    let train_data = load_examples(&opts.dir, &filter("train"))?;
-    let val_data = load_examples(&opts.dir, &filter("val"))?;
-    if train_data.examples.is_empty() {
-        bail!(
-            "{}: no training examples for this split and these modes",
-            opts.dir.display()
-        );
-    }
-    eprintln!(
-        "train: {} examples over {} views; val: {} examples",
-        train_data.examples.len(),
-        train_data.views.len(),
-        val_data.examples.len()
-    );
-    let mut trainer = Trainer::new(model, opts.learning_rate)?;
-    let mut last = None;
-    for epoch in start_epoch..opts.epochs {
-        let mut order: Vec<&Example> = train_data.examples.iter().collect();
-        Rng::from_u64(opts.seed ^ u64::from(epoch).wrapping_mul(0x9E37_79B9_7F4A_7C15))
-            .shuffle(&mut order);
-        if let Some(m) = opts.max_examples {
-            order.truncate(m);
-        }
-        let bar = indicatif::ProgressBar::new(order.len() as u64);
-        let mut loss_sum = 0.0f64;
-        let mut batches = 0u32;
-        for chunk in order.chunks(opts.batch_size.max(1)) {
-            let batch = make_batch(&trainer.model.config, &train_data, chunk, &mut enc, true)?;
-            let loss = trainer.step(&batch)?;
-            loss_sum += f64::from(loss);
-            batches += 1;
-            step += 1;
-            bar.inc(chunk.len() as u64);
-            bar.set_message(format!("epoch {} loss {loss:.4}", epoch + 1));
-        }
-        bar.finish_and_clear();
-        let val = if val_data.examples.is_empty() {
-            None
-        } else {
-            Some(evaluate(
-                &trainer.model,
-                &val_data,
-                &mut enc,
-                opts.batch_size,
-            )?)
-        };
-        eprintln!(
-            "epoch {}/{}: mean loss {:.4}{}",
-            epoch + 1,
-            opts.epochs,
-            loss_sum / f64::from(batches.max(1)),
-            val.as_ref().map_or(String::new(), |v| format!(
-                ", val instance IoU {:.3}, part avg IoU {:.3}",
-                v.instance_avg_iou, v.part_avg_iou
-            ))
-        );
-        save_checkpoint(&trainer.model, &opts.out, &fingerprint, epoch + 1, step)?;
-        last = val;
-    }
-    match last {
-        Some(v) => Ok(v),
-        None => Ok(evaluate(
-            &trainer.model,
-            &train_data,
-            &mut enc,
-            opts.batch_size,
-        )?),
+        p.validate().map_err(anyhow::Error::msg)
     }
 }
 
-/// `langshape eval`: the four metrics of a checkpoint on one split.
-pub fn eval(
-    dir: &Path,
-    model_dir: &Path,
-    split_mode: SplitMode,
-    split: &str,
-    modes: &[String],
-    encoder_dir: Option<&Path>,
-    batch_size: usize,
-) -> Result<MetricsReport> {
-    let (model, meta) = load_checkpoint(model_dir, &candle_core::Device::Cpu)
-        .with_context(|| format!("loading the model in {}", model_dir.display()))?;
-    let fingerprint = dataset_fingerprint(dir)?;
-    if meta.dataset_fingerprint != fingerprint {
-        eprintln!(
-            "note: the model was trained on another dataset ({})",
-            meta.dataset_fingerprint
+/// The training request of `langshape train-grounding INPUT`: INPUT is a manifest (the build
+/// folder is `data`, default `build/<build.name>`) or a build folder (its recorded manifest).
+pub fn resolve_training(
+    input: &Path,
+    data: Option<PathBuf>,
+    out: Option<PathBuf>,
+    overrides: TrainOverrides,
+    device: String,
+) -> Result<TrainRequest> {
+    let (manifest, data) = if input.is_dir() {
+        let dir = crate::engine::layout::BuildDir::new(input);
+        let manifest = crate::engine::executor::read_manifest_copy(&dir)
+            .with_context(|| format!("{}: not a build folder", input.display()))?;
+        (manifest, data.unwrap_or_else(|| input.to_path_buf()))
+    } else {
+        let manifest = crate::manifest::Manifest::load(input)?;
+        let data = data.unwrap_or_else(|| Path::new("build").join(&manifest.build.name));
+        (manifest, data)
+    };
+    let mut params = manifest.grounding.clone();
+    overrides.apply(&mut params)?;
+    let out = out.unwrap_or_else(|| {
+        let mut name = format!("{}-{}", params.method.as_str(), params.split_mode);
+        if let Some(c) = &params.compositional {
+            name = format!("{}-{c}-{}", params.method.as_str(), params.compositional_train);
+        }
+        let base = data.file_name().map_or_else(
+            || "build".to_owned(),
+            |n| n.to_string_lossy().into_owned(),
         );
-    }
-    let mut enc = encoder(encoder_dir)?;
-    let data = load_examples(
-        dir,
-        &ExampleFilter {
-            split_mode,
-            split: split.to_owned(),
-            modes: modes.to_vec(),
-            seed: meta.config.seed,
-            num_points: meta.config.num_points,
-        },
-    )?;
-    if data.examples.is_empty() {
-        bail!("{}: no examples in split {split}", dir.display());
-    }
-    evaluate(&model, &data, &mut enc, batch_size)
+        data.with_file_name(format!("{base}-models")).join(name)
+    });
+    Ok(TrainRequest {
+        data,
+        out,
+        params,
+        build_seed: manifest.build.seed,
+        device,
+    })
 }

@@ -31,6 +31,7 @@ pub mod catalog;
 pub mod commands;
 pub mod engine;
 pub mod grounding;
+pub mod grounding_eval;
 pub mod manifest;
 pub mod preview;
 pub mod procfs;

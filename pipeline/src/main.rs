@@ -205,55 +205,103 @@ enum Command {
     ///
     /// Example:  langshape train-grounding build/tiny --out build/grounding --epochs 2
     #[command(verbatim_doc_comment)]
+    /// Train a 3D part language grounding model (the paper's LangPartGPD, or the
+    /// Zero-grounding / Scratch-grounding baselines) on a finished build.
+    ///
+    /// INPUT is a manifest with a `[grounding]` section (e.g. manifests/grounding.toml; the
+    /// build folder is --data, default build/<build.name>) or a build folder (its recorded
+    /// manifest's `[grounding]` is used). Flags override the section's keys. The last epoch
+    /// is checkpointed into --out after every epoch (rerun the same command to resume), the
+    /// epoch with the best validation Part avg IoU into --out/best.
+    ///
+    /// Example: langshape train-grounding manifests/grounding.toml --method scratch --split-mode object_wise
     TrainGrounding {
-        /// A finished build folder (with dataset.json).
-        dir: PathBuf,
-        /// The checkpoint folder (model.safetensors + checkpoint.json).
+        input: PathBuf,
+        /// With a manifest: the build folder (default build/<build.name>).
         #[arg(long)]
-        out: PathBuf,
+        data: Option<PathBuf>,
+        /// The checkpoint folder (default: <build>-models/<method>-<split mode>[-<subset>-<train>]).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// langpartgpd, scratch or zero.
+        #[arg(long)]
+        method: Option<String>,
         /// part_wise or object_wise.
-        #[arg(long, default_value = "part_wise")]
-        split_mode: String,
-        /// Language modes to train on (comma-separated; default all).
+        #[arg(long)]
+        split_mode: Option<String>,
+        /// Language modes to train on (comma-separated; the paper's Table I: full_data).
         #[arg(long, value_delimiter = ',')]
-        modes: Vec<String>,
+        modes: Option<Vec<String>>,
+        /// A compositional subset instead of the split: table or mug (the paper's Table III).
+        #[arg(long)]
+        compositional: Option<String>,
+        /// With --compositional: related or non_related training data.
+        #[arg(long)]
+        compositional_train: Option<String>,
+        /// partial (one camera view), merged (a placement's views) or full (10,000 points).
+        #[arg(long)]
+        input_kind: Option<String>,
         /// Epochs in all (the paper: 160); a resumed run continues up to this.
-        #[arg(long, default_value_t = 160)]
-        epochs: u32,
+        #[arg(long)]
+        epochs: Option<u32>,
         /// The paper: 128.
-        #[arg(long, default_value_t = 128)]
-        batch_size: usize,
+        #[arg(long)]
+        batch_size: Option<usize>,
         /// Adam learning rate (the paper: 1e-3).
-        #[arg(long, default_value_t = 1e-3)]
-        lr: f64,
-        #[arg(long, default_value_t = 2026)]
-        seed: u64,
+        #[arg(long)]
+        lr: Option<f64>,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// At most this many training examples per epoch (a seeded subset).
+        #[arg(long)]
+        max_examples: Option<usize>,
+        /// Validation examples scored after each epoch for model selection.
+        #[arg(long)]
+        val_max_examples: Option<usize>,
         /// A BERT-family checkpoint folder (config.json, tokenizer.json, model.safetensors);
         /// default: all-MiniLM-L6-v2 from .tools/venv.
         #[arg(long)]
         encoder: Option<PathBuf>,
-        /// At most this many training examples per epoch.
-        #[arg(long)]
-        max_examples: Option<usize>,
+        /// cpu, or cuda (a build with `--features cuda`).
+        #[arg(long, default_value = "cpu")]
+        device: String,
     },
-    /// The paper's four grounding metrics (Accuracy, Part / Object / Instance avg IoU) of a
-    /// trained model on one split of a build.
+    /// The paper's grounding metrics (Accuracy, Part / Object / Instance avg IoU) of trained
+    /// models on a build, laid out like the paper's Table I, II or III.
+    ///
+    /// Each model is evaluated on the test split of the split mode (or compositional subset)
+    /// it was trained on. Table I: its own language modes; Table II: every language mode
+    /// separately; Table III: the compositional subset with its two part columns.
+    ///
+    /// Example: langshape eval build/grounding --model M1 --model M2 --table I --paper
     Eval {
+        /// A finished build folder.
         dir: PathBuf,
-        /// A checkpoint folder from train-grounding.
-        #[arg(long)]
-        model: PathBuf,
-        #[arg(long, default_value = "part_wise")]
-        split_mode: String,
+        /// A training folder from train-grounding (its best/ epoch is used); repeatable.
+        #[arg(long, required = true)]
+        model: Vec<PathBuf>,
+        /// I, II or III.
+        #[arg(long, default_value = "I")]
+        table: String,
+        /// The split to evaluate on (test; val or train to inspect).
         #[arg(long, default_value = "test")]
         split: String,
+        /// Evaluate on these language modes instead of the model's own (comma-separated).
         #[arg(long, value_delimiter = ',')]
-        modes: Vec<String>,
+        modes: Option<Vec<String>>,
+        /// Print the paper's numbers beside ours.
+        #[arg(long)]
+        paper: bool,
         #[arg(long)]
         encoder: Option<PathBuf>,
         #[arg(long, default_value_t = 32)]
         batch_size: usize,
-        /// Also write the metrics as JSON here.
+        /// At most this many test examples per row (a seeded subset).
+        #[arg(long)]
+        max_examples: Option<usize>,
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        /// Also write the rows as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
     },
@@ -589,55 +637,91 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::TrainGrounding {
-            dir,
+            input,
+            data,
             out,
+            method,
             split_mode,
             modes,
+            compositional,
+            compositional_train,
+            input_kind,
             epochs,
             batch_size,
             lr,
             seed,
-            encoder,
             max_examples,
+            val_max_examples,
+            encoder,
+            device,
         } => {
-            let r = langshape::grounding::train(&langshape::grounding::TrainOptions {
-                dir,
-                out: out.clone(),
-                split_mode: split_mode.parse()?,
-                modes,
-                epochs,
-                batch_size,
-                learning_rate: lr,
-                seed,
-                encoder,
-                max_examples,
-            })?;
-            print_metrics(&r);
-            println!("checkpoint: {}", out.display());
+            use langshape::grounding::{TrainOverrides, resolve_training};
+            let req = resolve_training(
+                &input,
+                data,
+                out,
+                TrainOverrides {
+                    method,
+                    split_mode,
+                    modes,
+                    compositional,
+                    compositional_train,
+                    input: input_kind,
+                    epochs,
+                    batch_size,
+                    learning_rate: lr,
+                    seed,
+                    max_examples,
+                    val_max_examples,
+                    encoder,
+                },
+                device,
+            )?;
+            let summary = langshape::grounding::train(&req)?;
+            match &summary.report {
+                Some(r) => {
+                    langshape::outln!(
+                        "best epoch {} on validation:",
+                        summary.record.best_epoch.unwrap_or(0)
+                    );
+                    print_metrics(r);
+                }
+                None => langshape::outln!("no validation split: the last epoch is the model"),
+            }
+            langshape::outln!("checkpoint: {}", summary.best_dir.display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Eval {
             dir,
             model,
-            split_mode,
+            table,
             split,
             modes,
+            paper,
             encoder,
             batch_size,
+            max_examples,
+            device,
             json,
         } => {
-            let r = langshape::grounding::eval(
-                &dir,
-                &model,
-                split_mode.parse()?,
-                &split,
-                &modes,
-                encoder.as_deref(),
-                batch_size,
+            let table: langshape::grounding_eval::Table = table.parse()?;
+            let rows = langshape::grounding_eval::eval_table(
+                &langshape::grounding_eval::EvalRequest {
+                    dir,
+                    models: model,
+                    table,
+                    split,
+                    modes,
+                    encoder,
+                    batch_size,
+                    max_examples,
+                    device,
+                },
             )?;
-            print_metrics(&r);
+            langshape::outln!("{}", langshape::grounding_eval::render(table, &rows, paper));
             if let Some(path) = json {
-                std::fs::write(&path, serde_json::to_string_pretty(&r)? + "\n")?;
+                langshape::grounding_eval::write_json(&path, table, &rows)?;
+                langshape::outln!("rows written to {}", path.display());
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -685,7 +769,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
 }
 
 fn print_metrics(r: &langshape_grounding::MetricsReport) {
-    println!(
+    langshape::outln!(
         "samples {}: Accuracy {:.1}  Part avg IoU {:.1}  Object avg IoU {:.1}  Instance avg IoU {:.1}",
         r.samples,
         100.0 * r.accuracy,

@@ -48,6 +48,9 @@ pub struct Manifest {
     pub language: langshape_language::LanguageParams,
     #[serde(default)]
     pub grasp_label: langshape_grasp_label::LabelParams,
+    /// The downstream grounding model (`langshape train-grounding`); no dataset stage reads it.
+    #[serde(default)]
+    pub grounding: langshape_grounding::GroundingParams,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -339,6 +342,20 @@ impl Manifest {
         self.grasp_label
             .validate()
             .map_err(|e| bad("grasp_label", e.to_string()))?;
+        self.grounding
+            .validate()
+            .map_err(|e| bad("grounding", e))?;
+        for mode in &self.grounding.modes {
+            if langshape_language::Mode::parse(mode).is_none() {
+                return Err(bad(
+                    "grounding.modes",
+                    format!(
+                        "`{mode}` is not a language mode (expected one of {})",
+                        langshape_language::Mode::ALL.map(|m| m.as_str()).join(", ")
+                    ),
+                ));
+            }
+        }
         // A user gripper's MJCF is compiled now, so a wrong file or adapter fails before work.
         if let Some(u) = &self.grasp_label.user_gripper {
             u.load()

@@ -1,20 +1,22 @@
-//! Checkpoints of the grounding model: `model.safetensors` (every trainable variable by name)
-//! beside `checkpoint.json` (the [`GroundingConfig`] to rebuild the network, the fingerprint
-//! of the dataset it was trained on, and training progress).
+//! Checkpoints of the grounding model: `model-STEP.safetensors` (every trainable variable by
+//! name), `optimizer-STEP.safetensors` (Adam's moments) and `checkpoint.json` (the
+//! [`GroundingConfig`] to rebuild the network, the fingerprint of the dataset it was trained
+//! on, training progress and the caller's record of how it was trained).
 //!
-//! Both files are written under a temporary name and renamed, JSON last, so a reader that
-//! finds `checkpoint.json` finds the weights it describes (a killed save leaves the previous
-//! checkpoint readable).
+//! The weight files carry the step in their names and `checkpoint.json`, written last under a
+//! temporary name and renamed, says which ones it describes: a save killed at any point leaves
+//! the previous checkpoint whole, and stale step files are removed only after the rename.
 
+use std::collections::HashMap;
 use std::path::Path;
 
-use candle_core::Device;
+use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
+use crate::optim::Adam;
 use crate::{GroundingConfig, GroundingError, GroundingModel};
 
-pub const CHECKPOINT_VERSION: u32 = 1;
-pub const WEIGHTS_FILE: &str = "model.safetensors";
+pub const CHECKPOINT_VERSION: u32 = 2;
 pub const META_FILE: &str = "checkpoint.json";
 
 /// What `checkpoint.json` records.
@@ -27,6 +29,22 @@ pub struct CheckpointMeta {
     /// epochs and optimiser steps completed
     pub epoch: u32,
     pub step: u64,
+    /// the weights file beside this one
+    pub weights_file: String,
+    /// Adam's moments after `step` updates (absent for a model saved without its optimiser)
+    pub optimizer_file: Option<String>,
+    /// how the caller trained it (method, split, hyper-parameters, validation history)
+    #[serde(default)]
+    pub training: serde_json::Value,
+}
+
+/// The progress a checkpoint records.
+#[derive(Debug, Clone)]
+pub struct CheckpointInfo<'a> {
+    pub dataset_fingerprint: &'a str,
+    pub epoch: u32,
+    pub step: u64,
+    pub training: serde_json::Value,
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> GroundingError + '_ {
@@ -36,42 +54,77 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> GroundingError + '_ {
     }
 }
 
-/// Writes the model's weights and `meta` into `dir` (created if missing).
+fn tmp_name(name: &str) -> String {
+    format!(".{name}.tmp-{}", std::process::id())
+}
+
+/// Writes the model's weights, the optimiser's moments (if given) and the meta into `dir`
+/// (created if missing).
 pub fn save_checkpoint(
     model: &GroundingModel,
+    optimizer: Option<&Adam>,
     dir: &Path,
-    dataset_fingerprint: &str,
-    epoch: u32,
-    step: u64,
+    info: CheckpointInfo<'_>,
 ) -> Result<CheckpointMeta, GroundingError> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let weights_file = format!("model-{:08}.safetensors", info.step);
+    let tmp = dir.join(tmp_name(&weights_file));
+    model.varmap.save(&tmp)?;
+    std::fs::rename(&tmp, dir.join(&weights_file)).map_err(io(&tmp))?;
+    let optimizer_file = match optimizer {
+        Some(adam) => {
+            let name = format!("optimizer-{:08}.safetensors", info.step);
+            let tmp = dir.join(tmp_name(&name));
+            candle_core::safetensors::save(&adam.state(), &tmp)?;
+            std::fs::rename(&tmp, dir.join(&name)).map_err(io(&tmp))?;
+            Some(name)
+        }
+        None => None,
+    };
     let meta = CheckpointMeta {
         checkpoint_version: CHECKPOINT_VERSION,
         config: model.config.clone(),
-        dataset_fingerprint: dataset_fingerprint.to_owned(),
-        epoch,
-        step,
+        dataset_fingerprint: info.dataset_fingerprint.to_owned(),
+        epoch: info.epoch,
+        step: info.step,
+        weights_file,
+        optimizer_file,
+        training: info.training,
     };
-    let weights = dir.join(WEIGHTS_FILE);
-    let weights_tmp = dir.join(format!(".{WEIGHTS_FILE}.tmp-{}", std::process::id()));
-    model.varmap.save(&weights_tmp)?;
-    std::fs::rename(&weights_tmp, &weights).map_err(io(&weights))?;
+    write_meta(dir, &meta)?;
+    remove_stale(dir, &meta)?;
+    Ok(meta)
+}
+
+fn write_meta(dir: &Path, meta: &CheckpointMeta) -> Result<(), GroundingError> {
     let meta_path = dir.join(META_FILE);
-    let meta_tmp = dir.join(format!(".{META_FILE}.tmp-{}", std::process::id()));
-    let text = serde_json::to_string_pretty(&meta).map_err(|source| GroundingError::Json {
+    let meta_tmp = dir.join(tmp_name(META_FILE));
+    let text = serde_json::to_string_pretty(meta).map_err(|source| GroundingError::Json {
         path: meta_path.clone(),
         source,
     })?;
     std::fs::write(&meta_tmp, text + "\n").map_err(io(&meta_tmp))?;
-    std::fs::rename(&meta_tmp, &meta_path).map_err(io(&meta_path))?;
-    Ok(meta)
+    std::fs::rename(&meta_tmp, &meta_path).map_err(io(&meta_path))
 }
 
-/// Rebuilds the model a checkpoint folder describes and loads its weights.
-pub fn load_checkpoint(
-    dir: &Path,
-    device: &Device,
-) -> Result<(GroundingModel, CheckpointMeta), GroundingError> {
+/// Deletes step files and temporaries the committed meta does not name.
+fn remove_stale(dir: &Path, meta: &CheckpointMeta) -> Result<(), GroundingError> {
+    let keep = [Some(meta.weights_file.as_str()), meta.optimizer_file.as_deref()];
+    for entry in std::fs::read_dir(dir).map_err(io(dir))? {
+        let entry = entry.map_err(io(dir))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let ours = (name.starts_with("model-") || name.starts_with("optimizer-"))
+            && name.ends_with(".safetensors")
+            || name.starts_with('.') && name.contains(".tmp-");
+        if ours && !keep.contains(&Some(name.as_str())) {
+            std::fs::remove_file(entry.path()).map_err(io(&entry.path()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Reads `checkpoint.json` alone (config, fingerprint, training record).
+pub fn read_meta(dir: &Path) -> Result<CheckpointMeta, GroundingError> {
     let meta_path = dir.join(META_FILE);
     let text = std::fs::read_to_string(&meta_path).map_err(io(&meta_path))?;
     let meta: CheckpointMeta =
@@ -81,16 +134,37 @@ pub fn load_checkpoint(
         })?;
     if meta.checkpoint_version != CHECKPOINT_VERSION {
         return Err(GroundingError::Config(format!(
-            "{}: checkpoint version {} (this build reads {CHECKPOINT_VERSION})",
+            "{}: checkpoint version {} (this build reads {CHECKPOINT_VERSION}; retrain the model)",
             meta_path.display(),
             meta.checkpoint_version
         )));
     }
+    Ok(meta)
+}
+
+/// Rebuilds the model a checkpoint folder describes and loads its weights.
+pub fn load_checkpoint(
+    dir: &Path,
+    device: &Device,
+) -> Result<(GroundingModel, CheckpointMeta), GroundingError> {
+    let meta = read_meta(dir)?;
     let mut model = GroundingModel::new(meta.config.clone(), device)?;
     // VarMap::load overwrites every existing variable by name and fails on a missing one,
     // so a checkpoint of another architecture cannot load half its weights silently
-    model.varmap.load(dir.join(WEIGHTS_FILE))?;
+    model.varmap.load(dir.join(&meta.weights_file))?;
     Ok((model, meta))
+}
+
+/// The optimiser moments a checkpoint saved, for [`Adam::load_state`].
+pub fn load_optimizer_state(
+    dir: &Path,
+    meta: &CheckpointMeta,
+    device: &Device,
+) -> Result<Option<HashMap<String, Tensor>>, GroundingError> {
+    match &meta.optimizer_file {
+        Some(name) => Ok(Some(candle_core::safetensors::load(dir.join(name), device)?)),
+        None => Ok(None),
+    }
 }
 
 #[cfg(test)]
@@ -150,7 +224,22 @@ mod tests {
         // the config's seed would not pass
         let (_, first) = model.sorted_vars().unwrap().remove(0);
         first.set(&(first.as_tensor() + 1.5).unwrap()).unwrap();
-        let saved = save_checkpoint(&model, dir.path(), "sha256:abc", 2, 40).unwrap();
+        let info = |fp, epoch, step| CheckpointInfo {
+            dataset_fingerprint: fp,
+            epoch,
+            step,
+            training: serde_json::json!({"method": "test"}),
+        };
+        let adam = Adam::new(
+            model.sorted_vars().unwrap(),
+            crate::optim::AdamParams::with_learning_rate(1e-3),
+        )
+        .unwrap();
+        let saved = save_checkpoint(&model, Some(&adam), dir.path(), info("sha256:abc", 2, 40)).unwrap();
+        let state = load_optimizer_state(dir.path(), &saved, &Device::Cpu)
+            .unwrap()
+            .unwrap();
+        assert_eq!(state.len(), 2 * model.sorted_vars().unwrap().len());
         let (loaded, meta) = load_checkpoint(dir.path(), &Device::Cpu).unwrap();
         assert_eq!(meta, saved);
         assert_eq!(meta.dataset_fingerprint, "sha256:abc");
@@ -158,8 +247,16 @@ mod tests {
         // the loaded weights are the saved (perturbed) ones; a second save replaces them
         assert_eq!(weights(&loaded), weights(&model));
         let other = GroundingModel::new(config(4), &Device::Cpu).unwrap();
-        save_checkpoint(&other, dir.path(), "sha256:def", 0, 0).unwrap();
-        let (loaded, _) = load_checkpoint(dir.path(), &Device::Cpu).unwrap();
+        save_checkpoint(&other, None, dir.path(), info("sha256:def", 0, 0)).unwrap();
+        let (loaded, meta) = load_checkpoint(dir.path(), &Device::Cpu).unwrap();
+        assert_eq!(meta.optimizer_file, None);
+        assert_eq!(meta.training["method"], "test");
+        // only the committed step's file is left
+        let names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names.len(), 2, "{names:?}");
         assert_eq!(weights(&loaded), weights(&other));
         assert_ne!(weights(&loaded), weights(&model));
         assert!(load_checkpoint(&dir.path().join("missing"), &Device::Cpu).is_err());

@@ -8,6 +8,9 @@
 //!   the fusion MLP with a per-point logit, the BCE loss and an Adam trainer, on candle;
 //! * [`text`]: the frozen BERT-family sentence encoder (all-MiniLM-L6-v2 by default) through
 //!   candle-transformers' `BertModel` with masked mean pooling;
+//! * [`optim`]: Adam with its moments as named tensors (checkpointed, so resume is exact);
+//! * [`params`]: the `[grounding]` manifest section (method, split, modes, input, the
+//!   paper's hyper-parameters);
 //! * [`metrics`]: the paper's Accuracy, Part / Object / Instance avg IoU.
 //!
 //! This crate knows nothing of Parquet or build folders: the pipeline reads the dataset and
@@ -16,15 +19,21 @@
 pub mod checkpoint;
 pub mod metrics;
 pub mod model;
+pub mod optim;
+pub mod params;
 pub mod sampling;
 pub mod text;
 
-pub use checkpoint::{CheckpointMeta, load_checkpoint, save_checkpoint};
+pub use checkpoint::{
+    CheckpointInfo, CheckpointMeta, load_checkpoint, load_optimizer_state, read_meta, save_checkpoint,
+};
 pub use metrics::{GroundingMetrics, MetricsReport, sample_iou};
 pub use model::{
     FpConfig, GroundingBatch, GroundingConfig, GroundingModel, PointHierarchy, SaConfig, Trainer,
     bce_with_logits, normalize_unit_sphere, seeded_init,
 };
+pub use optim::{Adam, AdamParams};
+pub use params::{GroundingParams, InputKind, Method};
 pub use text::{SentenceEncoder, minilm_dir_in_venv};
 
 /// Errors of the grounding crate.

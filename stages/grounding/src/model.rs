@@ -11,11 +11,12 @@
 //! therefore gives the same weights on any machine.
 
 use candle_core::{DType, Device, Module, Tensor, Var};
-use candle_nn::{Linear, Optimizer, VarBuilder, VarMap};
+use candle_nn::{Linear, VarBuilder, VarMap};
 use langshape_geometry::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::GroundingError;
+use crate::optim::{Adam, AdamParams};
 use crate::sampling::{ball_query, farthest_point_sample, three_nn_weights};
 
 /// One set-abstraction level: `npoint` FPS centres (None: one group of all points, the
@@ -621,21 +622,18 @@ pub fn seeded_init(varmap: &VarMap, seed: u64, device: &Device) -> Result<(), Gr
     Ok(())
 }
 
-/// Adam (candle's AdamW with zero weight decay, i.e. plain Adam as in the paper).
+/// The model with its Adam optimiser (the paper's; no weight decay).
 pub struct Trainer {
     pub model: GroundingModel,
-    optimizer: candle_nn::AdamW,
+    pub optimizer: Adam,
 }
 
 impl Trainer {
     pub fn new(model: GroundingModel, learning_rate: f64) -> Result<Self, GroundingError> {
-        let vars = model.sorted_vars()?.into_iter().map(|(_, v)| v).collect();
-        let params = candle_nn::ParamsAdamW {
-            lr: learning_rate,
-            weight_decay: 0.0,
-            ..Default::default()
-        };
-        let optimizer = candle_nn::AdamW::new(vars, params)?;
+        let optimizer = Adam::new(
+            model.sorted_vars()?,
+            AdamParams::with_learning_rate(learning_rate),
+        )?;
         Ok(Self { model, optimizer })
     }
 

@@ -131,6 +131,27 @@ impl SentenceEncoder {
             .collect()
     }
 
+    /// Encodes every sentence not yet cached, sorted and in fixed chunks, so the embeddings
+    /// depend only on the set of sentences and not on the order batches ask for them (a
+    /// sentence's float result varies in its last bits with its batch's padding and size).
+    /// Training calls it once with all its sentences, which makes a resumed run see the same
+    /// embeddings as an uninterrupted one.
+    pub fn precompute(&mut self, sentences: &[&str]) -> Result<(), GroundingError> {
+        let missing: std::collections::BTreeSet<&str> = sentences
+            .iter()
+            .copied()
+            .filter(|s| !self.cache.contains_key(*s))
+            .collect();
+        let missing: Vec<&str> = missing.into_iter().collect();
+        for chunk in missing.chunks(64) {
+            let fresh = self.encode_uncached(chunk)?;
+            for (s, e) in chunk.iter().zip(fresh) {
+                self.cache.insert((*s).to_owned(), e);
+            }
+        }
+        Ok(())
+    }
+
     /// Sentences encoded so far (the cache size).
     pub fn cached(&self) -> usize {
         self.cache.len()

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Issue 10's grounding benchmark (not run in CI): builds manifests/grounding.toml, trains
+# Zero-grounding, Scratch-grounding and LangPartGPD on its part-wise and object-wise splits with
+# the manifest's [grounding] settings, and prints the paper's Table I beside ours. About an hour
+# on a 2-core CPU. Figures land in bench-results/grounding-table1.{json,txt}; the training logs
+# and wall times in build/grounding-models/.
+#
+# Usage: bash scripts/grounding_benchmark.sh [MANIFEST]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+manifest=${1:-manifests/grounding.toml}
+name=$(sed -n 's/^name = "\(.*\)"/\1/p' "$manifest" | head -1)
+data=build/$name
+models=build/$name-models
+bin=target/release/langshape
+
+bash scripts/setup.sh
+cargo build --release -p langshape
+mkdir -p "$models" bench-results
+start=$(date +%s)
+"$bin" build "$manifest" --out "$data" --quiet
+echo "build: $(( $(date +%s) - start )) s" | tee "$models/times.txt"
+args=()
+for split in part_wise object_wise; do
+  for method in zero scratch langpartgpd; do
+    out=$models/$method-$split
+    t0=$(date +%s)
+    "$bin" train-grounding "$manifest" --data "$data" --method "$method" --split-mode "$split" \
+      --out "$out" 2>&1 | tee "$models/$method-$split.log"
+    echo "$method $split: $(( $(date +%s) - t0 )) s" | tee -a "$models/times.txt"
+    args+=(--model "$out")
+  done
+done
+"$bin" eval "$data" "${args[@]}" --table I --paper --json bench-results/grounding-table1.json \
+  | tee bench-results/grounding-table1.txt
+echo "total: $(( $(date +%s) - start )) s" | tee -a "$models/times.txt"
+cp "$models/times.txt" bench-results/grounding-times.txt
