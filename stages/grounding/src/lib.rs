@@ -8,7 +8,11 @@
 //!   the fusion MLP with a per-point logit, the BCE loss and an Adam trainer, on candle;
 //! * [`text`]: the frozen BERT-family sentence encoder (all-MiniLM-L6-v2 by default) through
 //!   candle-transformers' `BertModel` with masked mean pooling;
-//! * [`metrics`]: the paper's Accuracy, Part / Object / Instance avg IoU.
+//! * [`metrics`]: the paper's Accuracy, Part / Object / Instance avg IoU;
+//! * [`scratch`]: Scratch-grounding's text encoder, a Transformer trained from scratch in
+//!   place of the frozen one, with its tokenizer wrapper;
+//! * [`zero`]: Zero-grounding, cosine between a part-segmentation encoder's point features
+//!   and the projected frozen sentence embedding, with that segmentation model's trainer.
 //!
 //! This crate knows nothing of Parquet or build folders: the pipeline reads the dataset and
 //! hands clouds, masks and sentences in.
@@ -17,7 +21,9 @@ pub mod checkpoint;
 pub mod metrics;
 pub mod model;
 pub mod sampling;
+pub mod scratch;
 pub mod text;
+pub mod zero;
 
 pub use checkpoint::{CheckpointMeta, load_checkpoint, save_checkpoint};
 pub use metrics::{GroundingMetrics, MetricsReport, sample_iou};
@@ -25,7 +31,12 @@ pub use model::{
     FpConfig, GroundingBatch, GroundingConfig, GroundingModel, PointHierarchy, SaConfig, Trainer,
     bce_with_logits, normalize_unit_sphere, seeded_init,
 };
+pub use scratch::{ScratchTextConfig, ScratchTextEncoder, ScratchTokenizer};
 pub use text::{SentenceEncoder, minilm_dir_in_venv};
+pub use zero::{
+    SHAPENET_PART_CLASSES, SegMeta, SegModel, SegTrainer, ZeroGrounding, labels_tensor,
+    load_seg_model, save_seg_model,
+};
 
 /// Errors of the grounding crate.
 #[derive(Debug, thiserror::Error)]
