@@ -617,6 +617,74 @@ mod tests {
         assert!(moved("scratch_text.token_embedding"));
     }
 
+    /// Not a check: prints the paper-size encoder's cost. Run with `cargo test --release -p
+    /// langshape-grounding scratch_step_speed -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn scratch_step_speed() {
+        // MiniLM's vocabulary, a batch of 32 sentences of 16 tokens padded to 48
+        let config = ScratchTextConfig::paper(30522);
+        let varmap = VarMap::new();
+        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+        let encoder = ScratchTextEncoder::new(config, vb.pp("scratch_text")).unwrap();
+        encoder.initialise(&varmap, &Device::Cpu).unwrap();
+        let rows: Vec<Vec<u32>> = (0..32u32)
+            .map(|i| (0..16u32).map(|t| 1000 + 37 * i + t).collect())
+            .collect();
+        let refs: Vec<&[u32]> = rows.iter().map(Vec::as_slice).collect();
+        let (ids, mask) = batch(&refs, 48);
+        let vars: Vec<Var> = varmap.all_vars();
+        let mut adam = candle_nn::AdamW::new_lr(vars, 1e-3).unwrap();
+        let loss = || {
+            encoder
+                .forward(&ids, &mask)
+                .unwrap()
+                .sqr()
+                .unwrap()
+                .mean_all()
+                .unwrap()
+        };
+        adam.backward_step(&loss()).unwrap();
+        let steps = 5;
+        let start = std::time::Instant::now();
+        for _ in 0..steps {
+            adam.backward_step(&loss()).unwrap();
+        }
+        let step_s = start.elapsed().as_secs_f64() / f64::from(steps);
+        let start = std::time::Instant::now();
+        encoder.forward(&ids, &mask).unwrap();
+        println!(
+            "scratch encoder paper(30522), batch 32 x 48 tokens, {} threads: {step_s:.3} s per \
+             Adam step, {:.3} s per forward",
+            candle_core::utils::get_num_threads(),
+            start.elapsed().as_secs_f64()
+        );
+    }
+
+    /// The default tokenizer file (the venv's MiniLM, as `tests/minilm.rs` uses): its own
+    /// 128-token padding is off, truncation keeps the closing [SEP].
+    #[test]
+    fn minilm_tokenizer_file() {
+        let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.tools/venv");
+        let dir = crate::minilm_dir_in_venv(&venv)
+            .unwrap_or_else(|e| panic!("all-MiniLM-L6-v2 missing: {e}; run scripts/setup.sh"));
+        let tok = ScratchTokenizer::from_encoder_dir(&dir, 8).unwrap();
+        assert_eq!(tok.vocab_size(), 30522);
+        let ids = tok.ids("grasp the mug").unwrap();
+        assert!(
+            ids.len() < 8 && ids[0] == 101 && ids[ids.len() - 1] == 102,
+            "{ids:?}"
+        );
+        let long = tok
+            .ids("grasp the large blue mug by the curved handle on its left side")
+            .unwrap();
+        assert_eq!((long.len(), long[0], long[7]), (8, 101, 102));
+        let (ids, mask) = tok.encode(&["grasp the mug"], &Device::Cpu).unwrap();
+        assert_eq!(ids.dims(), &[1, 8]);
+        let real: f32 = mask.sum_all().unwrap().to_scalar().unwrap();
+        assert!(real < 8.0);
+    }
+
     /// A word-level tokenizer with a [CLS] ... [SEP] template, in the Hugging Face JSON format
     /// the MiniLM folder uses.
     const TOY_TOKENIZER: &str = r#"{

@@ -658,9 +658,21 @@ mod tests {
         let start = std::time::Instant::now();
         trainer.model.predict_labels(&batch).unwrap();
         let forward_s = start.elapsed().as_secs_f64();
+        // LangPartGPD's step on the same batch, for scale
+        let mut grounding = crate::Trainer::new(
+            GroundingModel::new(GroundingConfig::paper_2048(384), &Device::Cpu).unwrap(),
+            1e-3,
+        )
+        .unwrap();
+        grounding.step(&batch).unwrap();
+        let start = std::time::Instant::now();
+        for _ in 0..steps {
+            grounding.step(&batch).unwrap();
+        }
+        let grounding_s = start.elapsed().as_secs_f64() / f64::from(steps);
         println!(
-            "seg model, batch 8 x 2048 points, paper_2048(384): {step_s:.3} s per training \
-             step, {forward_s:.3} s per forward ({} threads)",
+            "batch 8 x 2048 points, paper_2048(384), {} threads: seg {step_s:.3} s per training \
+             step, {forward_s:.3} s per forward; LangPartGPD {grounding_s:.3} s per step",
             candle_core::utils::get_num_threads()
         );
     }
