@@ -11,7 +11,11 @@
 //! * [`optim`]: Adam with its moments as named tensors (checkpointed, so resume is exact);
 //! * [`params`]: the `[grounding]` manifest section (method, split, modes, input, the
 //!   paper's hyper-parameters);
-//! * [`metrics`]: the paper's Accuracy, Part / Object / Instance avg IoU.
+//! * [`metrics`]: the paper's Accuracy, Part / Object / Instance avg IoU;
+//! * [`scratch`]: Scratch-grounding's text encoder, a Transformer trained from scratch in
+//!   place of the frozen one, with its tokenizer wrapper;
+//! * [`zero`]: Zero-grounding, cosine between a part-segmentation encoder's point features
+//!   and the projected frozen sentence embedding, with that segmentation model's trainer.
 //!
 //! This crate knows nothing of Parquet or build folders: the pipeline reads the dataset and
 //! hands clouds, masks and sentences in.
@@ -22,7 +26,9 @@ pub mod model;
 pub mod optim;
 pub mod params;
 pub mod sampling;
+pub mod scratch;
 pub mod text;
+pub mod zero;
 
 pub use checkpoint::{
     CheckpointInfo, CheckpointMeta, load_checkpoint, load_optimizer_state, read_meta, save_checkpoint,
@@ -34,7 +40,12 @@ pub use model::{
 };
 pub use optim::{Adam, AdamParams};
 pub use params::{GroundingParams, InputKind, Method};
+pub use scratch::{ScratchTextConfig, ScratchTextEncoder, ScratchTokenizer};
 pub use text::{SentenceEncoder, minilm_dir_in_venv};
+pub use zero::{
+    SHAPENET_PART_CLASSES, SegMeta, SegModel, SegTrainer, ZeroGrounding, labels_tensor,
+    load_seg_model, save_seg_model,
+};
 
 /// Errors of the grounding crate.
 #[derive(Debug, thiserror::Error)]
