@@ -14,11 +14,13 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use candle_core::Device;
 use langshape_geometry::{Rng, SeedKey};
+use candle_core::Tensor;
 use langshape_grounding::{
-    CheckpointInfo, CheckpointMeta, GroundingBatch, GroundingConfig, GroundingMetrics,
-    GroundingModel, GroundingParams, InputKind, Method, MetricsReport, PointHierarchy,
-    SentenceEncoder, Trainer, load_checkpoint, load_optimizer_state, minilm_dir_in_venv,
-    normalize_unit_sphere, read_meta, save_checkpoint,
+    Adam, AdamParams, CheckpointInfo, CheckpointMeta, GroundingBatch, GroundingConfig,
+    GroundingMetrics, GroundingModel, GroundingParams, InputKind, Method, MetricsReport,
+    PointHierarchy, SHAPENET_PART_CLASSES, ScratchTextConfig, ScratchTextEncoder,
+    ScratchTokenizer, SegModel, SentenceEncoder, ZeroGrounding, labels_tensor,
+    load_optimizer_state, minilm_dir_in_venv, normalize_unit_sphere, read_meta, save_checkpoint,
 };
 use langshape_schema::CloudKind;
 use rayon::prelude::*;
@@ -447,6 +449,10 @@ pub struct TrainingRecord {
     pub max_examples_per_epoch: Option<usize>,
     /// the sentence encoder folder's name (not its path: checkpoints move between machines)
     pub encoder: String,
+    /// Scratch-grounding's Transformer (its weights are in the checkpoint beside the rest)
+    pub scratch: Option<ScratchTextConfig>,
+    /// Zero-grounding's cosine threshold
+    pub zero_threshold: f64,
     pub train_examples: usize,
     pub val_examples: usize,
     pub history: Vec<EpochRecord>,
@@ -455,9 +461,9 @@ pub struct TrainingRecord {
 }
 
 impl TrainingRecord {
-    /// The settings a resumed run must share with the checkpoint (everything but progress).
-    fn same_setup(&self, other: &TrainingRecord) -> Option<&'static str> {
-        let pairs: [(&'static str, bool); 10] = [
+    /// The first setting a resumed run does not share with the checkpoint (progress aside).
+    fn differing_setting(&self, other: &TrainingRecord) -> Option<&'static str> {
+        let pairs: [(&'static str, bool); 11] = [
             ("method", self.method == other.method),
             ("split_mode", self.split_mode == other.split_mode),
             ("modes", self.modes == other.modes),
@@ -474,6 +480,7 @@ impl TrainingRecord {
                 "max_examples_per_epoch",
                 self.max_examples_per_epoch == other.max_examples_per_epoch,
             ),
+            ("scratch", self.scratch == other.scratch),
         ];
         pairs.into_iter().find(|(_, same)| !same).map(|(k, _)| k)
     }
@@ -486,6 +493,7 @@ pub struct EpochRecord {
     pub mean_loss: f64,
     pub val_part_avg_iou: Option<f64>,
     pub val_instance_avg_iou: Option<f64>,
+    pub seconds: f64,
 }
 
 /// What `langshape train-grounding` needs.
@@ -506,7 +514,7 @@ pub struct TrainRequest {
 #[derive(Debug)]
 pub struct TrainSummary {
     pub record: TrainingRecord,
-    /// the best model's validation metrics (the last epoch's without a validation split)
+    /// the best model's validation metrics (None without a validation split)
     pub report: Option<MetricsReport>,
     pub best_dir: PathBuf,
 }
@@ -534,18 +542,285 @@ fn spec_of(params: &GroundingParams, seed: u64, split: &str) -> Result<DataSpec>
     })
 }
 
-/// `langshape train-grounding`.
-pub fn train(req: &TrainRequest) -> Result<TrainSummary> {
-    let p = &req.params;
-    p.validate().map_err(anyhow::Error::msg)?;
-    match p.method {
-        Method::Langpartgpd | Method::Scratch => train_fused(req),
-        Method::Zero => bail!("zero-grounding training is not wired yet"),
+/// The text side of a network: frozen sentence embeddings (cached by text) or, for
+/// Scratch-grounding, token ids for the Transformer trained with the rest.
+enum TextSide {
+    Frozen(SentenceEncoder),
+    Scratch {
+        tokenizer: ScratchTokenizer,
+        encoder: ScratchTextEncoder,
+    },
+}
+
+/// One of the three grounding networks, with what it needs to turn examples into batches.
+enum Net {
+    /// LangPartGPD or Scratch-grounding: the fused network
+    Fused { model: GroundingModel, text: TextSide },
+    /// Zero-grounding: a part-segmentation network and the cosine rule
+    Zero {
+        seg: SegModel,
+        zero: ZeroGrounding,
+        encoder: SentenceEncoder,
+    },
+}
+
+impl Net {
+    /// A fresh network for `record` (seeded by `record.seed`), or the checkpoint's weights.
+    fn build(
+        record: &TrainingRecord,
+        num_points: usize,
+        encoder_dir: &Path,
+        weights: Option<(&Path, &CheckpointMeta)>,
+        device: &Device,
+    ) -> Result<Self> {
+        let config_for = |text_dim: usize| {
+            let mut c = GroundingConfig::paper_2048(text_dim);
+            c.num_points = num_points;
+            c.seed = record.seed;
+            c
+        };
+        let mut net = match record.method {
+            Method::Langpartgpd => {
+                let encoder = load_encoder(encoder_dir, device)?;
+                let config = match weights {
+                    Some((_, meta)) => meta.config.clone(),
+                    None => config_for(encoder.dim()),
+                };
+                Net::Fused {
+                    model: GroundingModel::new(config, device)?,
+                    text: TextSide::Frozen(encoder),
+                }
+            }
+            Method::Scratch => {
+                let cfg = record.scratch.clone().context(
+                    "a Scratch-grounding record without its Transformer config (retrain it)",
+                )?;
+                let tokenizer = ScratchTokenizer::from_encoder_dir(encoder_dir, cfg.max_len)?;
+                let config = match weights {
+                    Some((_, meta)) => meta.config.clone(),
+                    None => config_for(cfg.d_model),
+                };
+                let model = GroundingModel::new(config, device)?;
+                let vb = candle_nn::VarBuilder::from_varmap(
+                    &model.varmap,
+                    candle_core::DType::F32,
+                    device,
+                );
+                let encoder = ScratchTextEncoder::new(cfg, vb.pp("scratch_text"))?;
+                encoder.initialise(&model.varmap, device)?;
+                Net::Fused {
+                    model,
+                    text: TextSide::Scratch { tokenizer, encoder },
+                }
+            }
+            Method::Zero => {
+                let encoder = load_encoder(encoder_dir, device)?;
+                let config = match weights {
+                    Some((_, meta)) => meta.config.clone(),
+                    None => config_for(encoder.dim()),
+                };
+                let seg = SegModel::new(config, SHAPENET_PART_CLASSES, device)?;
+                let mut zero = ZeroGrounding::for_seg_model(&seg, ZeroGrounding::DEFAULT_SEED)?;
+                zero.threshold = record.zero_threshold as f32;
+                Net::Zero { seg, zero, encoder }
+            }
+        };
+        if let Some((dir, meta)) = weights {
+            // every variable of the network (scratch Transformer and seg head included) is in
+            // the one map by now, so a file missing any of them fails here
+            net.model_mut()
+                .varmap
+                .load(dir.join(&meta.weights_file))
+                .with_context(|| format!("loading the weights in {}", dir.display()))?;
+        }
+        Ok(net)
+    }
+
+    /// The module whose variable map holds every trainable variable.
+    fn model(&self) -> &GroundingModel {
+        match self {
+            Net::Fused { model, .. } => model,
+            Net::Zero { seg, .. } => &seg.grounding,
+        }
+    }
+
+    fn model_mut(&mut self) -> &mut GroundingModel {
+        match self {
+            Net::Fused { model, .. } => model,
+            Net::Zero { seg, .. } => &mut seg.grounding,
+        }
+    }
+
+    fn precompute(&mut self, sentences: &[&str]) -> Result<()> {
+        match self {
+            Net::Fused {
+                text: TextSide::Frozen(e),
+                ..
+            }
+            | Net::Zero { encoder: e, .. } => Ok(e.precompute(sentences)?),
+            Net::Fused { .. } => Ok(()),
+        }
+    }
+
+    /// The batch of a chunk: hierarchies, sentence embeddings (the Transformer's output for
+    /// Scratch-grounding, zeros for segmentation training), instructed-part masks.
+    fn batch(
+        &mut self,
+        data: &Examples,
+        chunk: &[&Example],
+        with_masks: bool,
+        device: &Device,
+    ) -> Result<GroundingBatch> {
+        let config = self.model().config.clone();
+        let hierarchies: Vec<PointHierarchy> = chunk
+            .par_iter()
+            .map(|e| PointHierarchy::build(&data.views[e.view].points, &config))
+            .collect::<Result<_, _>>()?;
+        let texts: Vec<&str> = chunk.iter().map(|e| e.sentence.as_str()).collect();
+        let (emb, tokens) = match self {
+            Net::Fused {
+                text: TextSide::Frozen(enc),
+                ..
+            }
+            | Net::Zero { encoder: enc, .. } => (enc.encode(&texts)?, None),
+            Net::Fused {
+                text: TextSide::Scratch { tokenizer, .. },
+                ..
+            } => (
+                vec![vec![0f32; config.text_embedding_dim]; chunk.len()],
+                Some(tokenizer.encode(&texts, device)?),
+            ),
+        };
+        let masks: Vec<Vec<bool>> = chunk.iter().map(|e| data.mask(e)).collect();
+        let mut batch = GroundingBatch::new(
+            &config,
+            &hierarchies,
+            &emb,
+            with_masks.then_some(masks.as_slice()),
+            device,
+        )?;
+        if let (
+            Net::Fused {
+                text: TextSide::Scratch { encoder, .. },
+                ..
+            },
+            Some((ids, mask)),
+        ) = (&*self, tokens)
+        {
+            batch.sentence_embedding = encoder.forward(&ids, &mask)?;
+        }
+        Ok(batch)
+    }
+
+    /// The training loss of a chunk: BCE on the instructed part, or (Zero-grounding's
+    /// pre-training) cross-entropy on every point's part label.
+    fn loss(&mut self, data: &Examples, chunk: &[&Example], device: &Device) -> Result<Tensor> {
+        let batch = self.batch(data, chunk, true, device)?;
+        match self {
+            Net::Fused { model, .. } => Ok(model.loss(&batch)?),
+            Net::Zero { seg, .. } => {
+                let labels: Vec<Vec<u8>> = chunk
+                    .iter()
+                    .map(|e| data.views[e.view].labels.clone())
+                    .collect();
+                Ok(seg.loss(&batch, &labels_tensor(&labels, device)?)?)
+            }
+        }
+    }
+
+    /// Per-point probabilities [B][N] of being in the instructed part (Zero-grounding:
+    /// (cosine + 1) / 2, so 0.5 is cosine 0).
+    fn probabilities(
+        &mut self,
+        data: &Examples,
+        chunk: &[&Example],
+        device: &Device,
+    ) -> Result<Vec<Vec<f32>>> {
+        let batch = self.batch(data, chunk, false, device)?;
+        let p = match self {
+            Net::Fused { model, .. } => candle_nn::ops::sigmoid(&model.forward(&batch)?)?,
+            Net::Zero { seg, zero, .. } => {
+                ((zero.cosine(&seg.point_features(&batch)?, &batch.sentence_embedding)? + 1.0)?
+                    * 0.5)?
+            }
+        };
+        Ok(p.to_vec2::<f32>()?)
+    }
+
+    /// The probability above which a point is grounded.
+    fn threshold(&self) -> f32 {
+        match self {
+            Net::Fused { .. } => 0.5,
+            Net::Zero { zero, .. } => (zero.threshold + 1.0) * 0.5,
+        }
     }
 }
 
-fn fresh_record(p: &GroundingParams, seed: u64, encoder: &Path) -> TrainingRecord {
-    TrainingRecord {
+/// Something that predicts masks for a chunk of examples.
+pub trait Grounder {
+    fn predict(
+        &mut self,
+        data: &Examples,
+        chunk: &[&Example],
+        device: &Device,
+    ) -> Result<Vec<Vec<bool>>>;
+}
+
+impl Grounder for Net {
+    fn predict(
+        &mut self,
+        data: &Examples,
+        chunk: &[&Example],
+        device: &Device,
+    ) -> Result<Vec<Vec<bool>>> {
+        let t = self.threshold();
+        Ok(self
+            .probabilities(data, chunk, device)?
+            .into_iter()
+            .map(|row| row.into_iter().map(|p| p > t).collect())
+            .collect())
+    }
+}
+
+/// The paper's four metrics of a grounder over some examples.
+pub fn evaluate_refs(
+    grounder: &mut dyn Grounder,
+    data: &Examples,
+    examples: &[&Example],
+    batch_size: usize,
+    device: &Device,
+) -> Result<MetricsReport> {
+    let mut metrics = GroundingMetrics::new();
+    for chunk in examples.chunks(batch_size.max(1)) {
+        let predicted = grounder.predict(data, chunk, device)?;
+        for (e, p) in chunk.iter().zip(predicted) {
+            let view = &data.views[e.view];
+            metrics.add(&p, &data.mask(e), &e.part_name, &view.category)?;
+        }
+    }
+    Ok(metrics.report()?)
+}
+
+fn fresh_record(
+    p: &GroundingParams,
+    seed: u64,
+    encoder_dir: &Path,
+) -> Result<TrainingRecord> {
+    let scratch = match p.method {
+        Method::Scratch => {
+            let tokenizer = ScratchTokenizer::from_encoder_dir(encoder_dir, p.scratch_max_tokens)?;
+            let mut cfg = ScratchTextConfig::paper(tokenizer.vocab_size());
+            cfg.max_len = p.scratch_max_tokens;
+            cfg.d_model = p.scratch_d_model;
+            cfg.heads = p.scratch_heads;
+            cfg.layers = p.scratch_layers;
+            cfg.ffn_dim = 2 * p.scratch_d_model;
+            cfg.seed = seed;
+            Some(cfg)
+        }
+        _ => None,
+    };
+    Ok(TrainingRecord {
         method: p.method,
         split_mode: p.split_mode.clone(),
         modes: p.modes.clone(),
@@ -557,107 +832,119 @@ fn fresh_record(p: &GroundingParams, seed: u64, encoder: &Path) -> TrainingRecor
         seed,
         epochs: p.epochs,
         max_examples_per_epoch: p.max_examples_per_epoch,
-        encoder: encoder
+        encoder: encoder_dir
             .file_name()
             .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+        scratch,
+        zero_threshold: p.zero_threshold,
         train_examples: 0,
         val_examples: 0,
         history: Vec::new(),
         best_epoch: None,
         best_val_part_avg_iou: None,
-    }
+    })
 }
 
-/// Reads the checkpoint in `out` if there is one, refusing one of another dataset or setup.
-fn resume_point(
-    out: &Path,
-    fingerprint: &str,
-    record: &TrainingRecord,
-    device: &Device,
-) -> Result<Option<(GroundingModel, CheckpointMeta, TrainingRecord)>> {
-    if !out.join(langshape_grounding::checkpoint::META_FILE).exists() {
-        return Ok(None);
-    }
-    let (model, meta) = load_checkpoint(out, device)
-        .with_context(|| format!("reading the checkpoint in {}", out.display()))?;
-    if meta.dataset_fingerprint != fingerprint {
-        bail!(
-            "{}: checkpoint trained on {} but this build is {fingerprint}; use another --out",
-            out.display(),
-            meta.dataset_fingerprint
-        );
-    }
-    let saved: TrainingRecord = serde_json::from_value(meta.training.clone())
-        .with_context(|| format!("{}: checkpoint.json `training`", out.display()))?;
-    if let Some(key) = saved.same_setup(record) {
-        bail!(
-            "{}: the checkpoint was trained with another `{key}`; use another --out or the same settings",
-            out.display()
-        );
-    }
-    Ok(Some((model, meta, saved)))
-}
-
-fn train_fused(req: &TrainRequest) -> Result<TrainSummary> {
+/// `langshape train-grounding`: trains the method of `req.params` on the train split,
+/// scores a fixed validation subset after every epoch, checkpoints the last epoch (with
+/// Adam's moments) into `out` and the best validation epoch into `out/best`, and resumes from
+/// `out` when it holds a checkpoint of the same dataset and settings.
+pub fn train(req: &TrainRequest) -> Result<TrainSummary> {
     let p = &req.params;
+    p.validate().map_err(anyhow::Error::msg)?;
     let device = device(&req.device)?;
     let seed = p.seed.unwrap_or(req.build_seed);
     let fingerprint = dataset_fingerprint(&req.data)?;
     let enc_dir = encoder_dir(p.encoder.as_deref())?;
-    let mut text = TextSide::load(p, &enc_dir, &device)?;
-    let mut record = fresh_record(p, seed, &enc_dir);
+    let mut record = fresh_record(p, seed, &enc_dir)?;
     let train_data = load_examples(&req.data, &spec_of(p, seed, "train")?)?;
     let val_data = load_examples(&req.data, &spec_of(p, seed, "val")?)?;
     if train_data.examples.is_empty() {
         bail!(
-            "{}: no training examples for split {} / modes {:?}",
+            "{}: no training examples for split {} / modes {:?}{}",
             req.data.display(),
             p.split_mode,
-            p.modes
+            p.modes,
+            p.compositional
+                .as_deref()
+                .map_or(String::new(), |c| format!(" / compositional subset {c}"))
         );
     }
     let val_subset = val_data.subset(p.val_max_examples, seed ^ 0x5EED_F7A1);
+    record.train_examples = train_data.examples.len();
+    record.val_examples = val_subset.len();
+
+    let resumed = if req
+        .out
+        .join(langshape_grounding::checkpoint::META_FILE)
+        .exists()
+    {
+        let meta = read_meta(&req.out)
+            .with_context(|| format!("reading the checkpoint in {}", req.out.display()))?;
+        if meta.dataset_fingerprint != fingerprint {
+            bail!(
+                "{}: checkpoint trained on {} but this build is {fingerprint}; use another --out",
+                req.out.display(),
+                meta.dataset_fingerprint
+            );
+        }
+        let saved: TrainingRecord = serde_json::from_value(meta.training.clone())
+            .with_context(|| format!("{}: checkpoint.json `training`", req.out.display()))?;
+        if let Some(key) = saved.differing_setting(&record) {
+            bail!(
+                "{}: the checkpoint was trained with another `{key}`; use another --out or the same settings",
+                req.out.display()
+            );
+        }
+        Some((meta, saved))
+    } else {
+        None
+    };
+    let mut net = Net::build(
+        &record,
+        p.num_points,
+        &enc_dir,
+        resumed.as_ref().map(|(meta, _)| (req.out.as_path(), meta)),
+        &device,
+    )?;
+    let mut optimizer = Adam::new(
+        net.model().sorted_vars()?,
+        AdamParams::with_learning_rate(p.learning_rate),
+    )?;
+    let (start_epoch, mut step) = match &resumed {
+        Some((meta, saved)) => {
+            eprintln!(
+                "resuming from {} (epoch {}, step {})",
+                req.out.display(),
+                meta.epoch,
+                meta.step
+            );
+            if let Some(state) = load_optimizer_state(&req.out, meta, &device)? {
+                optimizer.load_state(&state, meta.step)?;
+            }
+            record.history = saved.history.clone();
+            record.best_epoch = saved.best_epoch;
+            record.best_val_part_avg_iou = saved.best_val_part_avg_iou;
+            (meta.epoch, meta.step)
+        }
+        None => (0, 0),
+    };
     let all_sentences: Vec<&str> = train_data
         .examples
         .iter()
         .chain(val_subset.iter().copied())
         .map(|e| e.sentence.as_str())
         .collect();
-    text.precompute(&all_sentences)?;
-    record.train_examples = train_data.examples.len();
-    record.val_examples = val_subset.len();
-    let (model, start_epoch, mut step) =
-        match resume_point(&req.out, &fingerprint, &record, &device)? {
-            Some((model, meta, saved)) => {
-                eprintln!(
-                    "resuming from {} (epoch {}, step {})",
-                    req.out.display(),
-                    meta.epoch,
-                    meta.step
-                );
-                record.history = saved.history;
-                record.best_epoch = saved.best_epoch;
-                record.best_val_part_avg_iou = saved.best_val_part_avg_iou;
-                (model, meta.epoch, meta.step)
-            }
-            None => {
-                let mut config = GroundingConfig::paper_2048(text.embedding_dim());
-                config.num_points = p.num_points;
-                config.seed = seed;
-                (GroundingModel::new(config, &device)?, 0, 0)
-            }
-        };
-    let mut trainer = Trainer::new(model, p.learning_rate)?;
-    if step > 0 {
-        let meta = read_meta(&req.out)?;
-        if let Some(state) = load_optimizer_state(&req.out, &meta, &device)? {
-            trainer.optimizer.load_state(&state, meta.step)?;
-        }
-    }
+    net.precompute(&all_sentences)?;
     eprintln!(
-        "{} on {} {}: {} training examples over {} clouds; {} validation examples",
+        "{} on {} {} clouds: {} training examples over {} clouds; {} validation examples",
         p.method.paper_name(),
-        p.split_mode,
+        p.compositional
+            .as_deref()
+            .map_or(p.split_mode.clone(), |c| format!(
+                "compositional {c} ({})",
+                p.compositional_train
+            )),
         p.input.as_str(),
         train_data.examples.len(),
         train_data.views.len(),
@@ -665,25 +952,23 @@ fn train_fused(req: &TrainRequest) -> Result<TrainSummary> {
     );
     let mut best_report = None;
     for epoch in start_epoch..p.epochs {
+        let started = std::time::Instant::now();
         let mut order: Vec<&Example> = train_data.examples.iter().collect();
         Rng::from_u64(seed ^ u64::from(epoch).wrapping_mul(0x9E37_79B9_7F4A_7C15))
             .shuffle(&mut order);
         if let Some(m) = p.max_examples_per_epoch {
             order.truncate(m);
         }
-        let bar = progress_bar(order.len() as u64, &format!("epoch {}/{}", epoch + 1, p.epochs));
+        let bar = progress_bar(
+            order.len() as u64,
+            &format!("epoch {}/{}", epoch + 1, p.epochs),
+        );
         let mut loss_sum = 0.0f64;
         let mut batches = 0u32;
         for chunk in order.chunks(p.batch_size) {
-            let batch = make_batch(
-                &trainer.model.config,
-                &train_data,
-                chunk,
-                &mut text,
-                true,
-                &device,
-            )?;
-            let loss = trainer.step(&batch)?;
+            let loss = net.loss(&train_data, chunk, &device)?;
+            optimizer.backward_step(&loss)?;
+            let loss = loss.to_scalar::<f32>()?;
             loss_sum += f64::from(loss);
             batches += 1;
             step += 1;
@@ -694,11 +979,13 @@ fn train_fused(req: &TrainRequest) -> Result<TrainSummary> {
         let val = if val_subset.is_empty() {
             None
         } else {
-            let mut g = FusedRef {
-                model: &trainer.model,
-                text: &mut text,
-            };
-            Some(evaluate_refs(&mut g, &val_data, &val_subset, p.batch_size, &device)?)
+            Some(evaluate_refs(
+                &mut net,
+                &val_data,
+                &val_subset,
+                p.batch_size,
+                &device,
+            )?)
         };
         let mean_loss = loss_sum / f64::from(batches.max(1));
         record.history.push(EpochRecord {
@@ -706,12 +993,12 @@ fn train_fused(req: &TrainRequest) -> Result<TrainSummary> {
             mean_loss,
             val_part_avg_iou: val.as_ref().map(|v| v.part_avg_iou),
             val_instance_avg_iou: val.as_ref().map(|v| v.instance_avg_iou),
+            seconds: started.elapsed().as_secs_f64(),
         });
         let improved = match (&val, record.best_val_part_avg_iou) {
             (Some(v), Some(best)) => v.part_avg_iou > best,
-            (Some(_), None) => true,
-            // without a validation split the last epoch is the model
-            (None, _) => true,
+            // the first validated epoch, or no validation split: the latest is the best
+            _ => true,
         };
         eprintln!(
             "epoch {}/{}: mean loss {mean_loss:.4}{}{}",
@@ -730,8 +1017,9 @@ fn train_fused(req: &TrainRequest) -> Result<TrainSummary> {
         if improved {
             record.best_epoch = Some(epoch + 1);
             record.best_val_part_avg_iou = val.as_ref().map(|v| v.part_avg_iou);
+            best_report = val.clone();
             save_checkpoint(
-                &trainer.model,
+                net.model(),
                 None,
                 &req.out.join("best"),
                 CheckpointInfo {
@@ -741,12 +1029,10 @@ fn train_fused(req: &TrainRequest) -> Result<TrainSummary> {
                     training: serde_json::to_value(&record)?,
                 },
             )?;
-            best_report = val.clone();
         }
-        // the last epoch with the optimiser, for resuming; its record names the best epoch
         save_checkpoint(
-            &trainer.model,
-            Some(&trainer.optimizer),
+            net.model(),
+            Some(&optimizer),
             &req.out,
             CheckpointInfo {
                 dataset_fingerprint: &fingerprint,
@@ -763,129 +1049,35 @@ fn train_fused(req: &TrainRequest) -> Result<TrainSummary> {
     })
 }
 
-/// The text side of a fused model: frozen sentence embeddings (cached by text) or, for
-/// Scratch-grounding, token ids for the trainable Transformer.
-pub enum TextSide {
-    Frozen(SentenceEncoder),
-}
-
-impl TextSide {
-    fn load(p: &GroundingParams, dir: &Path, device: &Device) -> Result<Self> {
-        match p.method {
-            Method::Scratch => bail!("scratch-grounding is not wired yet"),
-            _ => Ok(Self::Frozen(load_encoder(dir, device)?)),
-        }
-    }
-
-    fn precompute(&mut self, sentences: &[&str]) -> Result<()> {
-        match self {
-            TextSide::Frozen(e) => Ok(e.precompute(sentences)?),
-        }
-    }
-
-    fn embedding_dim(&self) -> usize {
-        match self {
-            TextSide::Frozen(e) => e.dim(),
-        }
-    }
-}
-
-fn make_batch(
-    config: &GroundingConfig,
-    data: &Examples,
-    chunk: &[&Example],
-    text: &mut TextSide,
-    with_masks: bool,
-    device: &Device,
-) -> Result<GroundingBatch> {
-    let hierarchies: Vec<PointHierarchy> = chunk
-        .par_iter()
-        .map(|e| PointHierarchy::build(&data.views[e.view].points, config))
-        .collect::<Result<_, _>>()?;
-    let texts: Vec<&str> = chunk.iter().map(|e| e.sentence.as_str()).collect();
-    let emb = match text {
-        TextSide::Frozen(enc) => enc.encode(&texts)?,
-    };
-    let masks: Vec<Vec<bool>> = chunk.iter().map(|e| data.mask(e)).collect();
-    Ok(GroundingBatch::new(
-        config,
-        &hierarchies,
-        &emb,
-        with_masks.then_some(masks.as_slice()),
-        device,
-    )?)
-}
-
-/// Something that predicts masks for a chunk of examples.
-pub trait Grounder {
-    fn predict(
-        &mut self,
-        data: &Examples,
-        chunk: &[&Example],
-        device: &Device,
-    ) -> Result<Vec<Vec<bool>>>;
-}
-
-struct FusedRef<'a> {
-    model: &'a GroundingModel,
-    text: &'a mut TextSide,
-}
-
-impl Grounder for FusedRef<'_> {
-    fn predict(
-        &mut self,
-        data: &Examples,
-        chunk: &[&Example],
-        device: &Device,
-    ) -> Result<Vec<Vec<bool>>> {
-        let batch = make_batch(&self.model.config, data, chunk, self.text, false, device)?;
-        Ok(self.model.predict(&batch)?)
-    }
-}
-
 /// A trained model loaded for evaluation or inference.
 pub struct LoadedModel {
     pub record: TrainingRecord,
     pub meta: CheckpointMeta,
     pub dir: PathBuf,
-    inner: LoadedInner,
-}
-
-enum LoadedInner {
-    Fused {
-        model: GroundingModel,
-        text: TextSide,
-    },
+    net: Net,
 }
 
 impl LoadedModel {
     /// Loads the model a training folder selected (`best/` when present).
     pub fn load(dir: &Path, encoder: Option<&Path>, device: &Device) -> Result<Self> {
         let dir = model_dir(dir);
-        let meta = read_meta(&dir).with_context(|| format!("loading the model in {}", dir.display()))?;
+        let meta =
+            read_meta(&dir).with_context(|| format!("loading the model in {}", dir.display()))?;
         let record: TrainingRecord = serde_json::from_value(meta.training.clone())
             .with_context(|| format!("{}: checkpoint.json `training`", dir.display()))?;
         let enc_dir = encoder_dir(encoder)?;
-        let params = GroundingParams {
-            method: record.method,
-            ..Default::default()
-        };
-        let inner = match record.method {
-            Method::Langpartgpd | Method::Scratch => {
-                let (model, _) = load_checkpoint(&dir, device)
-                    .with_context(|| format!("loading the model in {}", dir.display()))?;
-                LoadedInner::Fused {
-                    model,
-                    text: TextSide::load(&params, &enc_dir, device)?,
-                }
-            }
-            Method::Zero => bail!("zero-grounding models are not wired yet"),
-        };
+        let net = Net::build(
+            &record,
+            meta.config.num_points,
+            &enc_dir,
+            Some((&dir, &meta)),
+            device,
+        )?;
         Ok(Self {
             record,
             meta,
             dir,
-            inner,
+            net,
         })
     }
 
@@ -893,7 +1085,12 @@ impl LoadedModel {
         self.meta.config.num_points
     }
 
-    /// Per-point probabilities of one cloud of exactly `num_points` unit-sphere points.
+    /// The probability above which a point counts as grounded.
+    pub fn threshold(&self) -> f32 {
+        self.net.threshold()
+    }
+
+    /// Per-point probabilities for one cloud of exactly `num_points()` unit-sphere points.
     pub fn probabilities(
         &mut self,
         cloud: &[[f32; 3]],
@@ -917,14 +1114,10 @@ impl LoadedModel {
             }],
         };
         let refs: Vec<&Example> = data.examples.iter().collect();
-        match &mut self.inner {
-            LoadedInner::Fused { model, text } => {
-                let batch = make_batch(&model.config, &data, &refs, text, false, device)?;
-                let logits = model.forward(&batch)?;
-                let p = candle_nn::ops::sigmoid(&logits)?.to_vec2::<f32>()?;
-                Ok(p.into_iter().next().unwrap_or_default())
-            }
-        }
+        let p = self.net.probabilities(&data, &refs, device)?;
+        p.into_iter()
+            .next()
+            .context("the network returned no cloud for one input")
     }
 }
 
@@ -935,33 +1128,8 @@ impl Grounder for LoadedModel {
         chunk: &[&Example],
         device: &Device,
     ) -> Result<Vec<Vec<bool>>> {
-        match &mut self.inner {
-            LoadedInner::Fused { model, text } => FusedRef {
-                model,
-                text,
-            }
-            .predict(data, chunk, device),
-        }
+        self.net.predict(data, chunk, device)
     }
-}
-
-/// The paper's four metrics of a grounder over some examples.
-pub fn evaluate_refs(
-    grounder: &mut dyn Grounder,
-    data: &Examples,
-    examples: &[&Example],
-    batch_size: usize,
-    device: &Device,
-) -> Result<MetricsReport> {
-    let mut metrics = GroundingMetrics::new();
-    for chunk in examples.chunks(batch_size.max(1)) {
-        let predicted = grounder.predict(data, chunk, device)?;
-        for (e, p) in chunk.iter().zip(predicted) {
-            let view = &data.views[e.view];
-            metrics.add(&p, &data.mask(e), &e.part_name, &view.category)?;
-        }
-    }
-    Ok(metrics.report()?)
 }
 
 /// Command-line overrides of the `[grounding]` section.

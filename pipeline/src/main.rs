@@ -686,7 +686,13 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                     );
                     print_metrics(r);
                 }
-                None => langshape::outln!("no validation split: the last epoch is the model"),
+                None => match (summary.record.best_epoch, summary.record.best_val_part_avg_iou) {
+                    (Some(e), Some(iou)) => langshape::outln!(
+                        "best epoch {e} (an earlier run): validation Part avg IoU {:.1}",
+                        100.0 * iou
+                    ),
+                    _ => langshape::outln!("no validation split: the last epoch is the model"),
+                },
             }
             langshape::outln!("checkpoint: {}", summary.best_dir.display());
             Ok(ExitCode::SUCCESS)
