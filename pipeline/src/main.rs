@@ -257,6 +257,66 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Ground an instruction in a point cloud with a trained model: which points belong to
+    /// the part the query asks for (the paper's P(R | C, Q)), for a person or an LLM.
+    ///
+    /// Prints the number and share of grounded points and the grounded region's centroid
+    /// and axis-aligned box (metres, in the cloud's own frame). The model sees a seeded
+    /// sample of its 2,048 points, normalised into the unit sphere; every input point then
+    /// takes the probability of its nearest sampled point, so the mask covers the whole
+    /// input cloud. Deterministic for a --seed.
+    ///
+    /// A model: train one on a finished build (first `langshape build manifests/tiny.toml
+    /// --out build/tiny`):  langshape train-grounding build/tiny --out build/grounding
+    /// The sentence encoder is all-MiniLM-L6-v2 from .tools/venv (scripts/setup.sh) unless
+    /// --encoder names the one the model was trained with.
+    ///
+    /// --out FILE.json: {query, model, cloud, seed, points, threshold, grounded_points,
+    ///   region {centroid_m, aabb_min_m, aabb_max_m} (null if empty), probability[], mask[]},
+    ///   one probability and one mask entry per input point, in input order.
+    /// --out FILE.npy: the probabilities alone, float32 ('<f4'), shape (N,).
+    /// --preview FILE.png: the cloud from a 3/4 view (+y up), grounded points red (deeper
+    ///   with probability), the rest grey, the query as caption; 1024x848 pixels.
+    ///
+    /// Examples:
+    ///   langshape ground --cloud scan.ply --query "the handle of the mug" --model build/grounding
+    ///   langshape ground --cloud build/tiny/clouds/shard-00000-of-00004.parquet --row 3 \
+    ///       --query "grab the mug by its handle" --model build/grounding \
+    ///       --out handle.json --preview handle.png
+    #[command(verbatim_doc_comment)]
+    Ground {
+        /// The cloud, by extension: .ply (ascii or binary_little_endian; the vertex
+        /// element's x, y, z), .npy (float32 or float64, shape (N, 3), or (N, C>=3) with
+        /// x, y, z first), or a build's clouds/shard-*.parquet with --row. Metres, any frame.
+        #[arg(long)]
+        cloud: PathBuf,
+        /// The instruction, e.g. "pour with the mug, hold its handle".
+        #[arg(long)]
+        query: String,
+        /// A checkpoint folder from `langshape train-grounding` (checkpoint.json,
+        /// model.safetensors).
+        #[arg(long)]
+        model: PathBuf,
+        /// The frozen sentence encoder's folder (config.json, tokenizer.json,
+        /// model.safetensors); default: all-MiniLM-L6-v2 from .tools/venv.
+        #[arg(long)]
+        encoder: Option<PathBuf>,
+        /// With a .parquet clouds table: the row (cloud) to ground in, from 0.
+        #[arg(long)]
+        row: Option<usize>,
+        /// Write the result: .json (mask, probabilities, region) or .npy (probabilities).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Draw the result as a PNG.
+        #[arg(long)]
+        preview: Option<PathBuf>,
+        /// A point is grounded when its probability is above this.
+        #[arg(long, default_value_t = 0.5)]
+        threshold: f32,
+        /// Seed of the point sample the model sees.
+        #[arg(long, default_value_t = 2026)]
+        seed: u64,
+    },
     /// Without MANIFEST: time the per-object stages on procedural objects, one core. With
     /// MANIFEST (e.g. manifests/bench.toml): build it end to end in a temporary folder at
     /// each --threads count and at 2x the objects, and print per stage objects per minute,
@@ -639,6 +699,30 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&r)? + "\n")?;
             }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Ground {
+            cloud,
+            query,
+            model,
+            encoder,
+            row,
+            out,
+            preview,
+            threshold,
+            seed,
+        } => {
+            langshape::ground::ground_command(&langshape::ground::GroundRequest {
+                cloud,
+                row,
+                query,
+                model,
+                encoder,
+                out,
+                preview,
+                threshold,
+                seed,
+            })?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench {
