@@ -257,14 +257,14 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
-    /// Ground an instruction in a point cloud with a trained model: which points belong to
-    /// the part the query asks for (the paper's P(R | C, Q)), for a person or an LLM.
+    /// Find the points of the part an instruction asks for in a cloud, with a trained model.
     ///
-    /// Prints the number and share of grounded points and the grounded region's centroid
-    /// and axis-aligned box (metres, in the cloud's own frame). The model sees a seeded
-    /// sample of its 2,048 points, normalised into the unit sphere; every input point then
-    /// takes the probability of its nearest sampled point, so the mask covers the whole
-    /// input cloud. Deterministic for a --seed.
+    /// The paper's P(R | C, Q), for a person or an LLM. Prints the number and share of
+    /// grounded points and the grounded region's centroid and axis-aligned box (metres, in
+    /// the cloud's own frame). The model sees 2,048 points of the cloud (a seeded subset of
+    /// a larger one, seeded repeats for a smaller one), normalised into the unit sphere;
+    /// every input point then takes the probability of its nearest sampled point, so the
+    /// mask covers the whole input cloud. Deterministic for a --seed.
     ///
     /// A model: train one on a finished build (first `langshape build manifests/tiny.toml
     /// --out build/tiny`):  langshape train-grounding build/tiny --out build/grounding
