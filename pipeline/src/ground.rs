@@ -874,11 +874,27 @@ fn default_encoder_dir() -> Result<PathBuf> {
     )
 }
 
-/// Loads a checkpoint folder with a message that says where models come from.
+/// The checkpoint folder to load: `DIR/best` when a training folder keeps its best
+/// validation epoch there, else `DIR` itself.
+pub fn resolve_model_dir(dir: &Path) -> PathBuf {
+    let best = dir.join("best");
+    if best
+        .join(langshape_grounding::checkpoint::META_FILE)
+        .is_file()
+    {
+        best
+    } else {
+        dir.to_path_buf()
+    }
+}
+
+/// Loads a checkpoint folder (see [`resolve_model_dir`]) with a message that says where
+/// models come from.
 pub fn load_model(model_dir: &Path) -> Result<(GroundingModel, CheckpointMeta)> {
+    let dir = resolve_model_dir(model_dir);
     // The error's own text already names the file and its cause; its source chain would
     // repeat the cause.
-    load_checkpoint(model_dir, &candle_core::Device::Cpu).map_err(|e| {
+    load_checkpoint(&dir, &candle_core::Device::Cpu).map_err(|e| {
         anyhow!(
             "loading the grounding model in {}: {e} (a model is a folder with checkpoint.json and model.safetensors; train one with `langshape train-grounding BUILD_DIR --out {}`)",
             model_dir.display(),
@@ -1030,7 +1046,7 @@ pub fn ground_command(req: &GroundRequest) -> Result<Grounded> {
     crate::outln!("cloud: {}: {n} points", cloud.description);
     crate::outln!(
         "model: {} (epoch {}, trained on {}); it saw {m} points ({})",
-        req.model.display(),
+        resolve_model_dir(&req.model).display(),
         meta.epoch,
         meta.dataset_fingerprint,
         if n >= m {
@@ -1636,6 +1652,25 @@ mod tests {
         }
         let e = ground_with_model(&model, &[0.0; 5], &[[0.0; 3]], 0).unwrap_err();
         assert!(e.to_string().contains("--encoder"), "{e}");
+    }
+
+    #[test]
+    fn a_training_folder_loads_its_best_epoch() {
+        let dir = tempfile::tempdir().unwrap();
+        let model = tiny_model();
+        langshape_grounding::save_checkpoint(&model, dir.path(), "sha256:last", 2, 8).unwrap();
+        let (_, meta) = load_model(dir.path()).unwrap();
+        assert_eq!(meta.dataset_fingerprint, "sha256:last");
+        let best = dir.path().join("best");
+        langshape_grounding::save_checkpoint(&model, &best, "sha256:best", 1, 4).unwrap();
+        assert_eq!(resolve_model_dir(dir.path()), best);
+        let (_, meta) = load_model(dir.path()).unwrap();
+        assert_eq!(meta.dataset_fingerprint, "sha256:best");
+        let Err(e) = load_model(&dir.path().join("none")) else {
+            panic!("a folder without a checkpoint loaded");
+        };
+        let e = format!("{e:#}");
+        assert!(e.contains("none") && e.contains("train-grounding"), "{e}");
     }
 
     #[test]
