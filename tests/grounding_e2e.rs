@@ -51,15 +51,26 @@ fn train_resume_select_and_eval_on_a_one_mug_build() {
         )
     };
     assert_eq!(first["dataset_fingerprint"], digest.as_str());
-    assert_eq!((first["epoch"].as_u64(), first["step"].as_u64()), (Some(1), Some(2)));
+    assert_eq!(
+        (first["epoch"].as_u64(), first["step"].as_u64()),
+        (Some(1), Some(2))
+    );
     assert_eq!(first["training"]["method"], "langpartgpd");
     assert_eq!(first["training"]["modes"][0], "known_all");
-    assert!(model.join(first["optimizer_file"].as_str().unwrap()).is_file());
+    assert!(
+        model
+            .join(first["optimizer_file"].as_str().unwrap())
+            .is_file()
+    );
     assert!(model.join("best/checkpoint.json").is_file());
 
     // resuming to 2 epochs from the build folder (its recorded manifest) continues the run ...
     let out = langshape(&["train-grounding", b, "--out", m, "--epochs", "2"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(String::from_utf8_lossy(&out.stderr).contains("resuming"));
     assert_eq!(meta(&model)["step"], 4);
     // ... to the same weights as 2 epochs in one go
@@ -80,7 +91,16 @@ fn train_resume_select_and_eval_on_a_one_mug_build() {
     ok(&["train-grounding", b, "--out", m, "--epochs", "2"]);
     assert_eq!(weights(&model), before);
     // another learning rate is another run
-    let e = err(&["train-grounding", b, "--out", m, "--epochs", "3", "--lr", "0.01"]);
+    let e = err(&[
+        "train-grounding",
+        b,
+        "--out",
+        m,
+        "--epochs",
+        "3",
+        "--lr",
+        "0.01",
+    ]);
     assert!(e.contains("learning_rate"), "{e}");
     let e = err(&["train-grounding", b, "--out", m, "--modes", "no_such_mode"]);
     assert!(e.contains("no_such_mode"), "{e}");
@@ -98,8 +118,14 @@ fn train_resume_select_and_eval_on_a_one_mug_build() {
         "--json",
         json.to_str().unwrap(),
     ]);
-    assert!(text.contains("Table I") && text.contains("LangPartGPD"), "{text}");
-    assert!(text.contains("(0.640)"), "the paper's part-wise Part avg IoU: {text}");
+    assert!(
+        text.contains("Table I") && text.contains("LangPartGPD"),
+        "{text}"
+    );
+    assert!(
+        text.contains("(0.640)"),
+        "the paper's part-wise Part avg IoU: {text}"
+    );
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let row = &r["rows"][0];
@@ -116,7 +142,10 @@ fn train_resume_select_and_eval_on_a_one_mug_build() {
     assert_eq!(row["group"], "Part-wise");
     // Table II evaluates the model per language mode; the one-mug build has them all
     let text = ok(&["eval", b, "--model", m, "--split", "train", "--table", "II"]);
-    assert!(text.contains("part_object_fragment") && text.contains("known_all"), "{text}");
+    assert!(
+        text.contains("part_object_fragment") && text.contains("known_all"),
+        "{text}"
+    );
 
     // a checkpoint trained on another dataset is refused
     let mut tampered = meta(&model);

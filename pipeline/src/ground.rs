@@ -13,16 +13,14 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
 use langshape_geometry::SeedKey;
-use langshape_grounding::{
-    CheckpointMeta, GroundingBatch, GroundingModel, PointHierarchy, SentenceEncoder,
-    load_checkpoint, minilm_dir_in_venv, normalize_unit_sphere,
-};
+use langshape_grounding::{GroundingBatch, GroundingModel, PointHierarchy, normalize_unit_sphere};
 use langshape_preview::raster::{Frame, mix, scale};
 use langshape_preview::{Camera, Canvas, Viewport, encode_png};
 use nalgebra::Point3;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::grounding::LoadedModel;
 use crate::writer::{commit_bytes, read_parquet};
 
 /// The mask's default: probability above one half, the model's own decision boundary.
@@ -791,42 +789,29 @@ impl Grid {
     }
 }
 
-/// Runs a loaded model on a cloud with a frozen sentence embedding: sample, normalise, build
-/// the hierarchy, forward, sigmoid, and carry each model point's probability to the input
-/// points nearest it. The mask is cut at [`DEFAULT_THRESHOLD`].
-pub fn ground_with_model(
-    model: &GroundingModel,
-    sentence_embedding: &[f32],
+/// Grounds a cloud with any per-cloud probability function: sample the model's point
+/// count, normalise into the unit sphere, ask `probabilities_of` for one probability per
+/// model point, and carry each to the input points nearest it. The mask is cut at
+/// [`DEFAULT_THRESHOLD`].
+pub fn ground_with(
+    probabilities_of: impl FnOnce(&[[f32; 3]]) -> Result<Vec<f32>>,
+    num_points: usize,
     points_m: &[[f32; 3]],
     seed: u64,
 ) -> Result<Grounded> {
-    let config = &model.config;
     if points_m.is_empty() {
         bail!("the cloud has no points");
     }
-    if sentence_embedding.len() != config.text_embedding_dim {
+    let sampled = sample_indices(points_m.len(), num_points, seed);
+    let model_points: Vec<[f32; 3]> = sampled.iter().map(|&i| points_m[i]).collect();
+    let model_probability = probabilities_of(&normalize_unit_sphere(&model_points))?;
+    if model_probability.len() != model_points.len() {
         bail!(
-            "the model takes {}-d sentence embeddings but the encoder gives {}-d: pass the --encoder the model was trained with",
-            config.text_embedding_dim,
-            sentence_embedding.len()
+            "the model returned {} probabilities for {} points",
+            model_probability.len(),
+            model_points.len()
         );
     }
-    let sampled = sample_indices(points_m.len(), config.num_points, seed);
-    let model_points: Vec<[f32; 3]> = sampled.iter().map(|&i| points_m[i]).collect();
-    let hierarchy = PointHierarchy::build(&normalize_unit_sphere(&model_points), config)?;
-    let batch = GroundingBatch::new(
-        config,
-        &[hierarchy],
-        &[sentence_embedding.to_vec()],
-        None,
-        model.device(),
-    )?;
-    let logits = model.forward(&batch)?.to_vec2::<f32>()?;
-    let logits = logits
-        .into_iter()
-        .next()
-        .ok_or_else(|| anyhow!("the model returned no row"))?;
-    let model_probability: Vec<f32> = logits.iter().map(|&x| sigmoid(x)).collect();
     // Nearest in metres: the unit-sphere map is a translation and a uniform scale, so it
     // does not change which model point is nearest.
     let grid = Grid::new(&model_points);
@@ -845,6 +830,61 @@ pub fn ground_with_model(
     Ok(g)
 }
 
+/// [`ground_with`] for a LangPartGPD network and a given frozen sentence embedding.
+pub fn ground_with_model(
+    model: &GroundingModel,
+    sentence_embedding: &[f32],
+    points_m: &[[f32; 3]],
+    seed: u64,
+) -> Result<Grounded> {
+    let config = &model.config;
+    if sentence_embedding.len() != config.text_embedding_dim {
+        bail!(
+            "the model takes {}-d sentence embeddings but the encoder gives {}-d: pass the --encoder the model was trained with",
+            config.text_embedding_dim,
+            sentence_embedding.len()
+        );
+    }
+    let forward = |unit: &[[f32; 3]]| -> Result<Vec<f32>> {
+        let hierarchy = PointHierarchy::build(unit, config)?;
+        let batch = GroundingBatch::new(
+            config,
+            &[hierarchy],
+            &[sentence_embedding.to_vec()],
+            None,
+            model.device(),
+        )?;
+        let logits = model.forward(&batch)?.to_vec2::<f32>()?;
+        let row = logits
+            .into_iter()
+            .next()
+            .ok_or_else(|| anyhow!("the model returned no row"))?;
+        Ok(row.into_iter().map(sigmoid).collect())
+    };
+    ground_with(forward, config.num_points, points_m, seed)
+}
+
+/// [`ground_with`] for a trained model of any method (LangPartGPD, Scratch- or
+/// Zero-grounding) as `train-grounding` saved it.
+pub fn ground_loaded(
+    model: &mut LoadedModel,
+    query: &str,
+    points_m: &[[f32; 3]],
+    seed: u64,
+) -> Result<Grounded> {
+    if query.trim().is_empty() {
+        bail!("the query is empty: say which part to find, e.g. --query \"the handle of the mug\"");
+    }
+    let n = model.num_points();
+    let device = candle_core::Device::Cpu;
+    ground_with(
+        |unit| model.probabilities(unit, query, &device),
+        n,
+        points_m,
+        seed,
+    )
+}
+
 fn sigmoid(x: f32) -> f32 {
     // Split by sign so exp never overflows.
     if x >= 0.0 {
@@ -855,72 +895,19 @@ fn sigmoid(x: f32) -> f32 {
     }
 }
 
-/// The venv `scripts/setup.sh` fills, found from the working directory or the binary's
-/// checkout (`target/release/langshape` -> the repository root).
-fn default_encoder_dir() -> Result<PathBuf> {
-    let mut roots = vec![std::env::current_dir()?];
-    if let Ok(exe) = std::env::current_exe()
-        && let Some(root) = exe.ancestors().nth(3)
-    {
-        roots.push(root.to_path_buf());
-    }
-    for root in &roots {
-        if let Ok(dir) = minilm_dir_in_venv(&root.join(".tools/venv")) {
-            return Ok(dir);
-        }
-    }
-    bail!(
-        "all-MiniLM-L6-v2 not found under .tools/venv (run scripts/setup.sh, or pass --encoder DIR)"
-    )
-}
-
-/// The checkpoint folder to load: `DIR/best` when a training folder keeps its best
-/// validation epoch there, else `DIR` itself.
-pub fn resolve_model_dir(dir: &Path) -> PathBuf {
-    let best = dir.join("best");
-    if best
-        .join(langshape_grounding::checkpoint::META_FILE)
-        .is_file()
-    {
-        best
-    } else {
-        dir.to_path_buf()
-    }
-}
-
-/// Loads a checkpoint folder (see [`resolve_model_dir`]) with a message that says where
-/// models come from.
-pub fn load_model(model_dir: &Path) -> Result<(GroundingModel, CheckpointMeta)> {
-    let dir = resolve_model_dir(model_dir);
-    // The error's own text already names the file and its cause; its source chain would
-    // repeat the cause.
-    load_checkpoint(&dir, &candle_core::Device::Cpu).map_err(|e| {
+/// Loads a training folder's model (its `best/` epoch when there is one) with a message
+/// that says where models come from.
+pub fn load_model(model_dir: &Path, encoder_dir: Option<&Path>) -> Result<LoadedModel> {
+    LoadedModel::load(model_dir, encoder_dir, &candle_core::Device::Cpu).map_err(|e| {
         anyhow!(
-            "loading the grounding model in {}: {e} (a model is a folder with checkpoint.json and model.safetensors; train one with `langshape train-grounding BUILD_DIR --out {}`)",
+            "loading the grounding model in {}: {e:#} (a model is a folder with checkpoint.json and its weights; train one with `langshape train-grounding MANIFEST --out {}`)",
             model_dir.display(),
             model_dir.display()
         )
     })
 }
 
-/// Embeds the query with the frozen sentence encoder (`encoder_dir`, or MiniLM from the venv).
-pub fn embed_query(encoder_dir: Option<&Path>, query: &str) -> Result<Vec<f32>> {
-    if query.trim().is_empty() {
-        bail!("the query is empty: say which part to find, e.g. --query \"the handle of the mug\"");
-    }
-    let dir = match encoder_dir {
-        Some(p) => p.to_path_buf(),
-        None => default_encoder_dir()?,
-    };
-    let mut enc = SentenceEncoder::load(&dir, &candle_core::Device::Cpu)
-        .with_context(|| format!("loading the sentence encoder from {}", dir.display()))?;
-    enc.encode(&[query])?
-        .into_iter()
-        .next()
-        .ok_or_else(|| anyhow!("the sentence encoder returned nothing"))
-}
-
-/// Grounds `query` in a cloud (metres, any frame) with the checkpoint in `model_dir`.
+/// Grounds `query` in a cloud (metres, any frame) with the model in `model_dir`.
 pub fn ground_points(
     model_dir: &Path,
     encoder_dir: Option<&Path>,
@@ -928,9 +915,8 @@ pub fn ground_points(
     query: &str,
     seed: u64,
 ) -> Result<Grounded> {
-    let (model, _) = load_model(model_dir)?;
-    let embedding = embed_query(encoder_dir, query)?;
-    ground_with_model(&model, &embedding, points_m, seed)
+    let mut model = load_model(model_dir, encoder_dir)?;
+    ground_loaded(&mut model, query, points_m, seed)
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1037,16 +1023,16 @@ pub fn ground_command(req: &GroundRequest) -> Result<Grounded> {
         OutputKind::of(out)?;
     }
     let cloud = read_cloud(&req.cloud, req.row)?;
-    let (model, meta) = load_model(&req.model)?;
-    let embedding = embed_query(req.encoder.as_deref(), &req.query)?;
-    let mut g = ground_with_model(&model, &embedding, &cloud.points_m, req.seed)?;
+    let mut model = load_model(&req.model, req.encoder.as_deref())?;
+    let mut g = ground_loaded(&mut model, &req.query, &cloud.points_m, req.seed)?;
     g.set_threshold(&cloud.points_m, req.threshold);
     let n = cloud.points_m.len();
-    let m = model.config.num_points;
+    let m = model.num_points();
+    let meta = model.meta.clone();
     crate::outln!("cloud: {}: {n} points", cloud.description);
     crate::outln!(
         "model: {} (epoch {}, trained on {}); it saw {m} points ({})",
-        resolve_model_dir(&req.model).display(),
+        model.dir.display(),
         meta.epoch,
         meta.dataset_fingerprint,
         if n >= m {
@@ -1655,18 +1641,9 @@ mod tests {
     }
 
     #[test]
-    fn a_training_folder_loads_its_best_epoch() {
+    fn a_missing_model_says_how_to_train_one() {
         let dir = tempfile::tempdir().unwrap();
-        let model = tiny_model();
-        langshape_grounding::save_checkpoint(&model, dir.path(), "sha256:last", 2, 8).unwrap();
-        let (_, meta) = load_model(dir.path()).unwrap();
-        assert_eq!(meta.dataset_fingerprint, "sha256:last");
-        let best = dir.path().join("best");
-        langshape_grounding::save_checkpoint(&model, &best, "sha256:best", 1, 4).unwrap();
-        assert_eq!(resolve_model_dir(dir.path()), best);
-        let (_, meta) = load_model(dir.path()).unwrap();
-        assert_eq!(meta.dataset_fingerprint, "sha256:best");
-        let Err(e) = load_model(&dir.path().join("none")) else {
+        let Err(e) = load_model(&dir.path().join("none"), None) else {
             panic!("a folder without a checkpoint loaded");
         };
         let e = format!("{e:#}");

@@ -13,14 +13,14 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use candle_core::Device;
-use langshape_geometry::{Rng, SeedKey};
 use candle_core::Tensor;
+use langshape_geometry::{Rng, SeedKey};
 use langshape_grounding::{
     Adam, AdamParams, CheckpointInfo, CheckpointMeta, GroundingBatch, GroundingConfig,
     GroundingMetrics, GroundingModel, GroundingParams, InputKind, Method, MetricsReport,
-    PointHierarchy, SHAPENET_PART_CLASSES, ScratchTextConfig, ScratchTextEncoder,
-    ScratchTokenizer, SegModel, SentenceEncoder, ZeroGrounding, labels_tensor,
-    load_optimizer_state, minilm_dir_in_venv, normalize_unit_sphere, read_meta, save_checkpoint,
+    PointHierarchy, SHAPENET_PART_CLASSES, ScratchTextConfig, ScratchTextEncoder, ScratchTokenizer,
+    SegModel, SentenceEncoder, ZeroGrounding, labels_tensor, load_optimizer_state,
+    minilm_dir_in_venv, normalize_unit_sphere, read_meta, save_checkpoint,
 };
 use langshape_schema::CloudKind;
 use rayon::prelude::*;
@@ -220,18 +220,16 @@ fn raw_clouds_of(
             }
             (InputKind::Merged, CloudKind::Partial) => {
                 let placement = r.placement.unwrap_or(0);
-                let entry = merged
-                    .entry((r.object_id, placement))
-                    .or_insert_with(|| {
-                        (
-                            r.category.clone(),
-                            RawCloud {
-                                observation: placement,
-                                points: Vec::new(),
-                                labels: Vec::new(),
-                            },
-                        )
-                    });
+                let entry = merged.entry((r.object_id, placement)).or_insert_with(|| {
+                    (
+                        r.category.clone(),
+                        RawCloud {
+                            observation: placement,
+                            points: Vec::new(),
+                            labels: Vec::new(),
+                        },
+                    )
+                });
                 // every view is in the object frame, so merging is concatenation
                 entry.1.points.extend_from_slice(&r.points);
                 entry.1.labels.extend_from_slice(&r.labels);
@@ -522,7 +520,10 @@ pub struct TrainSummary {
 /// The folder `eval` and `ground` load from a training folder: its `best/` when there is one.
 pub fn model_dir(dir: &Path) -> PathBuf {
     let best = dir.join("best");
-    if best.join(langshape_grounding::checkpoint::META_FILE).is_file() {
+    if best
+        .join(langshape_grounding::checkpoint::META_FILE)
+        .is_file()
+    {
         best
     } else {
         dir.to_path_buf()
@@ -555,7 +556,10 @@ enum TextSide {
 /// One of the three grounding networks, with what it needs to turn examples into batches.
 enum Net {
     /// LangPartGPD or Scratch-grounding: the fused network
-    Fused { model: GroundingModel, text: TextSide },
+    Fused {
+        model: GroundingModel,
+        text: TextSide,
+    },
     /// Zero-grounding: a part-segmentation network and the cosine rule
     Zero {
         seg: SegModel,
@@ -801,11 +805,7 @@ pub fn evaluate_refs(
     Ok(metrics.report()?)
 }
 
-fn fresh_record(
-    p: &GroundingParams,
-    seed: u64,
-    encoder_dir: &Path,
-) -> Result<TrainingRecord> {
+fn fresh_record(p: &GroundingParams, seed: u64, encoder_dir: &Path) -> Result<TrainingRecord> {
     let scratch = match p.method {
         Method::Scratch => {
             let tokenizer = ScratchTokenizer::from_encoder_dir(encoder_dir, p.scratch_max_tokens)?;
@@ -1227,12 +1227,15 @@ pub fn resolve_training(
     let out = out.unwrap_or_else(|| {
         let mut name = format!("{}-{}", params.method.as_str(), params.split_mode);
         if let Some(c) = &params.compositional {
-            name = format!("{}-{c}-{}", params.method.as_str(), params.compositional_train);
+            name = format!(
+                "{}-{c}-{}",
+                params.method.as_str(),
+                params.compositional_train
+            );
         }
-        let base = data.file_name().map_or_else(
-            || "build".to_owned(),
-            |n| n.to_string_lossy().into_owned(),
-        );
+        let base = data
+            .file_name()
+            .map_or_else(|| "build".to_owned(), |n| n.to_string_lossy().into_owned());
         data.with_file_name(format!("{base}-models")).join(name)
     });
     Ok(TrainRequest {

@@ -133,9 +133,7 @@ pub fn eval_table(req: &EvalRequest) -> Result<Vec<Row>> {
             let data = crate::grounding::load_examples(&req.dir, &spec)?;
             cache.insert(key.clone(), data);
         }
-        let data = cache
-            .get(&key)
-            .context("the examples were just loaded")?;
+        let data = cache.get(&key).context("the examples were just loaded")?;
         // Table II: one row per mode; otherwise one row over all the modes
         let groups: Vec<(String, Vec<&Example>)> = match req.table {
             Table::II => modes

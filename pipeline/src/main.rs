@@ -746,7 +746,10 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                     );
                     print_metrics(r);
                 }
-                None => match (summary.record.best_epoch, summary.record.best_val_part_avg_iou) {
+                None => match (
+                    summary.record.best_epoch,
+                    summary.record.best_val_part_avg_iou,
+                ) {
                     (Some(e), Some(iou)) => langshape::outln!(
                         "best epoch {e} (an earlier run): validation Part avg IoU {:.1}",
                         100.0 * iou
@@ -771,8 +774,8 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             json,
         } => {
             let table: langshape::grounding_eval::Table = table.parse()?;
-            let rows = langshape::grounding_eval::eval_table(
-                &langshape::grounding_eval::EvalRequest {
+            let rows =
+                langshape::grounding_eval::eval_table(&langshape::grounding_eval::EvalRequest {
                     dir,
                     models: model,
                     table,
@@ -782,8 +785,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                     batch_size,
                     max_examples,
                     device,
-                },
-            )?;
+                })?;
             langshape::outln!("{}", langshape::grounding_eval::render(table, &rows, paper));
             if let Some(path) = json {
                 langshape::grounding_eval::write_json(&path, table, &rows)?;

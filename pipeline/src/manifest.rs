@@ -342,9 +342,7 @@ impl Manifest {
         self.grasp_label
             .validate()
             .map_err(|e| bad("grasp_label", e.to_string()))?;
-        self.grounding
-            .validate()
-            .map_err(|e| bad("grounding", e))?;
+        self.grounding.validate().map_err(|e| bad("grounding", e))?;
         for mode in &self.grounding.modes {
             if langshape_language::Mode::parse(mode).is_none() {
                 return Err(bad(

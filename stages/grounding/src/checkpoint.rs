@@ -109,7 +109,10 @@ fn write_meta(dir: &Path, meta: &CheckpointMeta) -> Result<(), GroundingError> {
 
 /// Deletes step files and temporaries the committed meta does not name.
 fn remove_stale(dir: &Path, meta: &CheckpointMeta) -> Result<(), GroundingError> {
-    let keep = [Some(meta.weights_file.as_str()), meta.optimizer_file.as_deref()];
+    let keep = [
+        Some(meta.weights_file.as_str()),
+        meta.optimizer_file.as_deref(),
+    ];
     for entry in std::fs::read_dir(dir).map_err(io(dir))? {
         let entry = entry.map_err(io(dir))?;
         let name = entry.file_name().to_string_lossy().into_owned();
@@ -162,7 +165,10 @@ pub fn load_optimizer_state(
     device: &Device,
 ) -> Result<Option<HashMap<String, Tensor>>, GroundingError> {
     match &meta.optimizer_file {
-        Some(name) => Ok(Some(candle_core::safetensors::load(dir.join(name), device)?)),
+        Some(name) => Ok(Some(candle_core::safetensors::load(
+            dir.join(name),
+            device,
+        )?)),
         None => Ok(None),
     }
 }
@@ -235,7 +241,8 @@ mod tests {
             crate::optim::AdamParams::with_learning_rate(1e-3),
         )
         .unwrap();
-        let saved = save_checkpoint(&model, Some(&adam), dir.path(), info("sha256:abc", 2, 40)).unwrap();
+        let saved =
+            save_checkpoint(&model, Some(&adam), dir.path(), info("sha256:abc", 2, 40)).unwrap();
         let state = load_optimizer_state(dir.path(), &saved, &Device::Cpu)
             .unwrap()
             .unwrap();

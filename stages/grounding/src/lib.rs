@@ -31,7 +31,8 @@ pub mod text;
 pub mod zero;
 
 pub use checkpoint::{
-    CheckpointInfo, CheckpointMeta, load_checkpoint, load_optimizer_state, read_meta, save_checkpoint,
+    CheckpointInfo, CheckpointMeta, load_checkpoint, load_optimizer_state, read_meta,
+    save_checkpoint,
 };
 pub use metrics::{GroundingMetrics, MetricsReport, sample_iou};
 pub use model::{

@@ -138,7 +138,12 @@ mod tests {
 
     fn quadratic_loss(x: &Var) -> Tensor {
         // (x - 3)^2 summed: the minimum is at 3
-        (x.as_tensor() - 3.0).unwrap().sqr().unwrap().sum_all().unwrap()
+        (x.as_tensor() - 3.0)
+            .unwrap()
+            .sqr()
+            .unwrap()
+            .sum_all()
+            .unwrap()
     }
 
     #[test]
@@ -159,8 +164,8 @@ mod tests {
     #[test]
     fn resumed_state_takes_the_same_steps() {
         let run = |split: Option<usize>| {
-            let x = Var::from_tensor(&Tensor::new(&[0f32, 5.0, -2.0], &Device::Cpu).unwrap())
-                .unwrap();
+            let x =
+                Var::from_tensor(&Tensor::new(&[0f32, 5.0, -2.0], &Device::Cpu).unwrap()).unwrap();
             let mut adam = Adam::new(
                 vec![("x".into(), x.clone())],
                 AdamParams::with_learning_rate(0.05),
@@ -186,8 +191,8 @@ mod tests {
         assert_eq!(straight, run(Some(7)));
         // a restart from zero moments (what candle's AdamW would do) lands elsewhere
         let restarted = {
-            let x = Var::from_tensor(&Tensor::new(&[0f32, 5.0, -2.0], &Device::Cpu).unwrap())
-                .unwrap();
+            let x =
+                Var::from_tensor(&Tensor::new(&[0f32, 5.0, -2.0], &Device::Cpu).unwrap()).unwrap();
             let mut adam = Adam::new(
                 vec![("x".into(), x.clone())],
                 AdamParams::with_learning_rate(0.05),
@@ -211,11 +216,8 @@ mod tests {
     #[test]
     fn state_of_another_shape_is_refused() {
         let x = Var::zeros(3, DType::F32, &Device::Cpu).unwrap();
-        let mut adam = Adam::new(
-            vec![("x".into(), x)],
-            AdamParams::with_learning_rate(0.1),
-        )
-        .unwrap();
+        let mut adam =
+            Adam::new(vec![("x".into(), x)], AdamParams::with_learning_rate(0.1)).unwrap();
         let mut state = HashMap::new();
         state.insert(
             "m.x".to_owned(),

@@ -92,9 +92,7 @@ impl std::str::FromStr for InputKind {
             "partial" => Ok(Self::Partial),
             "merged" => Ok(Self::Merged),
             "full" => Ok(Self::Full),
-            other => Err(format!(
-                "input `{other}`: expected partial, merged or full"
-            )),
+            other => Err(format!("input `{other}`: expected partial, merged or full")),
         }
     }
 }
@@ -246,7 +244,11 @@ mod tests {
         assert!(p.validate().unwrap_err().contains("grounding.split_mode"));
         p.split_mode = "object_wise".into();
         p.compositional = Some("chair".into());
-        assert!(p.validate().unwrap_err().contains("grounding.compositional"));
+        assert!(
+            p.validate()
+                .unwrap_err()
+                .contains("grounding.compositional")
+        );
         p.compositional = Some("mug".into());
         p.scratch_heads = 3;
         assert!(p.validate().unwrap_err().contains("scratch_d_model"));
