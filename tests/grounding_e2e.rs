@@ -154,3 +154,87 @@ fn train_resume_select_and_eval_on_a_one_mug_build() {
     let e = err(&["train-grounding", b, "--out", m, "--epochs", "3"]);
     assert!(e.contains("another --out"), "{e}");
 }
+
+#[test]
+fn the_baselines_train_and_line_up_with_langpartgpd_in_table_i() {
+    let tmp = tempfile::tempdir().unwrap();
+    let manifest = support::manifest(
+        tmp.path(),
+        "mug",
+        &["mug"],
+        1,
+        "[grounding]\nmodes = [\"known_all\"]\nepochs = 1\nbatch_size = 2\nmax_examples_per_epoch = 2\nscratch_layers = 2\n",
+    );
+    let build = tmp.path().join("build");
+    let (b, man) = (build.to_str().unwrap(), manifest.to_str().unwrap());
+    ok(&["build", man, "--out", b, "--quiet"]);
+    let mut eval_args = vec!["eval".to_owned(), b.to_owned()];
+    for method in ["zero", "scratch", "langpartgpd"] {
+        let out = tmp.path().join(method);
+        ok(&[
+            "train-grounding",
+            man,
+            "--data",
+            b,
+            "--method",
+            method,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let m = meta(&out);
+        assert_eq!(m["training"]["method"], method);
+        // the scratch Transformer's weights are saved with the rest and load back
+        if method == "scratch" {
+            assert_eq!(m["training"]["scratch"]["layers"], 2);
+        }
+        eval_args.extend(["--model".to_owned(), out.to_str().unwrap().to_owned()]);
+    }
+    eval_args.extend(["--split".to_owned(), "train".to_owned()]);
+    let args: Vec<&str> = eval_args.iter().map(String::as_str).collect();
+    let text = ok(&args);
+    let lines: Vec<&str> = text.lines().collect();
+    // the paper's row order: Zero, Scratch, LangPartGPD
+    let pos = |name: &str| lines.iter().position(|l| l.contains(name)).unwrap();
+    assert!(pos("Zero-grounding") < pos("Scratch-grounding"), "{text}");
+    assert!(pos("Scratch-grounding") < pos("LangPartGPD"), "{text}");
+    assert!(text.contains("Transformer"), "{text}");
+    // a model of another method cannot resume into this folder
+    let e = err(&[
+        "train-grounding",
+        man,
+        "--data",
+        b,
+        "--method",
+        "zero",
+        "--out",
+        tmp.path().join("scratch").to_str().unwrap(),
+    ]);
+    assert!(e.contains("`method`"), "{e}");
+}
+
+#[test]
+fn a_compositional_subset_trains_on_related_data_and_fills_table_iii() {
+    let tmp = tempfile::tempdir().unwrap();
+    // chair is the table subset's related training data, table its test set
+    let manifest = support::manifest(
+        tmp.path(),
+        "comp",
+        &["chair", "table"],
+        1,
+        "[grounding]\nmodes = [\"known_all\"]\nepochs = 1\nbatch_size = 2\nmax_examples_per_epoch = 2\ncompositional = \"table\"\n",
+    );
+    let build = tmp.path().join("build");
+    let (b, man) = (build.to_str().unwrap(), manifest.to_str().unwrap());
+    ok(&["build", man, "--out", b, "--quiet"]);
+    let model = tmp.path().join("model");
+    let m = model.to_str().unwrap();
+    ok(&["train-grounding", man, "--data", b, "--out", m]);
+    assert_eq!(meta(&model)["training"]["compositional"], "table");
+    let text = ok(&["eval", b, "--model", m, "--table", "III", "--paper"]);
+    assert!(text.contains("Table III"), "{text}");
+    assert!(text.contains("leg") && text.contains("top"), "{text}");
+    assert!(text.contains("related"), "{text}");
+    // Table I refuses a compositional model
+    let e = err(&["eval", b, "--model", m]);
+    assert!(e.contains("Table III"), "{e}");
+}
