@@ -1,0 +1,50 @@
+//! LangSHAPE's grasp scorer (PointNetGPD-style, the paper's part-aware grasp pose detection
+//! score): for a candidate grasp, the cloud points between the fingers in the grasp frame
+//! plus the approach vector, encoded by PointNet or PointNet++, to a success probability.
+//!
+//! * [`crop`]: the closing region and `crop_in_gripper`;
+//! * [`model`]: the network, BCE with logits and an Adam trainer on candle;
+//! * [`checkpoint`]: safetensors + JSON checkpoints with the gripper and dataset fingerprint;
+//! * [`scorer`]: a loaded model scoring candidates on a cloud;
+//! * [`metrics`]: accuracy, precision, recall, AUC, top-1 success per group.
+//!
+//! This crate knows nothing of Parquet or build folders: the pipeline (`langshape
+//! train-scorer`) reads grasps, labels and clouds and hands crops in.
+
+pub mod checkpoint;
+pub mod crop;
+pub mod metrics;
+pub mod model;
+pub mod sampling;
+pub mod scorer;
+
+pub use checkpoint::{CheckpointMeta, load_checkpoint, read_meta, save_checkpoint};
+pub use crop::{ClosingRegion, CroppedGrasp, GraspCrop, crop_in_gripper};
+pub use metrics::{ScoreMetrics, score_metrics};
+pub use model::{
+    EncoderKind, SaLevel, ScorerBatch, ScorerConfig, ScorerModel, Trainer, bce_with_logits,
+};
+pub use scorer::{SCORE_BATCH, Scorer, crop_seed};
+
+/// Errors of the grasp-score crate.
+#[derive(Debug, thiserror::Error)]
+pub enum ScoreError {
+    #[error("shape mismatch: {0}")]
+    Shape(String),
+    #[error("nothing to evaluate: {0}")]
+    Empty(String),
+    #[error("invalid config: {0}")]
+    Config(String),
+    #[error("candle: {0}")]
+    Candle(#[from] candle_core::Error),
+    #[error("{path}: {source}")]
+    Io {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {source}")]
+    Json {
+        path: std::path::PathBuf,
+        source: serde_json::Error,
+    },
+}
