@@ -35,6 +35,7 @@ pub mod manifest;
 pub mod preview;
 pub mod procfs;
 pub mod scale_out;
+pub mod scorer;
 pub mod steps;
 pub mod throughput;
 pub mod validate;

@@ -257,6 +257,62 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Train the PointNetGPD-style grasp scorer on a build's MuJoCo-labelled grasps: each
+    /// grasp's gripper-frame crop of a partial view (+ approach) -> success probability.
+    ///
+    /// Trains on the train split, prints validation accuracy / AUC / top-1 success per
+    /// epoch, checkpoints into --out after every epoch and resumes from it (same dataset).
+    ///
+    /// Example:  langshape train-scorer build/tiny --out build/scorer --epochs 5
+    #[command(verbatim_doc_comment)]
+    TrainScorer {
+        /// A finished build folder (with dataset.json and grasp_labels).
+        dir: PathBuf,
+        /// The checkpoint folder (model.safetensors + checkpoint.json).
+        #[arg(long)]
+        out: PathBuf,
+        /// part_wise or object_wise.
+        #[arg(long, default_value = "part_wise")]
+        split_mode: String,
+        /// Epochs in all (the paper: 60); a resumed run continues up to this.
+        #[arg(long, default_value_t = 60)]
+        epochs: u32,
+        /// The paper: 64.
+        #[arg(long, default_value_t = 64)]
+        batch_size: usize,
+        /// Adam learning rate (the paper: 5e-3).
+        #[arg(long, default_value_t = 5e-3)]
+        lr: f64,
+        #[arg(long, default_value_t = 2026)]
+        seed: u64,
+        /// pointnet or pointnet++ (a fresh model only).
+        #[arg(long, default_value = "pointnet")]
+        encoder: String,
+        /// Points per crop (a fresh model only).
+        #[arg(long, default_value_t = 256)]
+        num_points: usize,
+        /// At most this many training examples per epoch.
+        #[arg(long)]
+        max_examples: Option<usize>,
+        /// Also write the final metrics and training figures as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// The grasp scorer's metrics (accuracy, precision, recall, AUC, top-1 success per part)
+    /// on one split of a build.
+    EvalScorer {
+        dir: PathBuf,
+        /// A checkpoint folder from train-scorer.
+        #[arg(long)]
+        model: PathBuf,
+        #[arg(long, default_value = "part_wise")]
+        split_mode: String,
+        #[arg(long, default_value = "test")]
+        split: String,
+        /// Also write the metrics as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Without MANIFEST: time the per-object stages on procedural objects, one core. With
     /// MANIFEST (e.g. manifests/bench.toml): build it end to end in a temporary folder at
     /// each --threads count and at 2x the objects, and print per stage objects per minute,
@@ -638,6 +694,61 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             print_metrics(&r);
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&r)? + "\n")?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::TrainScorer {
+            dir,
+            out,
+            split_mode,
+            epochs,
+            batch_size,
+            lr,
+            seed,
+            encoder,
+            num_points,
+            max_examples,
+            json,
+        } => {
+            let r = langshape::scorer::train(&langshape::scorer::TrainScorerOptions {
+                dir,
+                out: out.clone(),
+                split_mode: split_mode.parse()?,
+                epochs,
+                batch_size,
+                learning_rate: lr,
+                seed,
+                encoder: encoder.parse()?,
+                num_points,
+                max_examples,
+            })?;
+            langshape::outln!(
+                "{} split: {}",
+                r.evaluated_on,
+                langshape::scorer::format_metrics(&r.metrics)
+            );
+            if let Some(eps) = r.train_examples_per_s {
+                langshape::outln!("training: {eps:.0} examples/s");
+            }
+            langshape::outln!("checkpoint: {}", out.display());
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&r)? + "\n")
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::EvalScorer {
+            dir,
+            model,
+            split_mode,
+            split,
+            json,
+        } => {
+            let m = langshape::scorer::eval(&dir, &model, split_mode.parse()?, &split)?;
+            langshape::outln!("{split} split: {}", langshape::scorer::format_metrics(&m));
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&m)? + "\n")
+                    .with_context(|| format!("writing {}", path.display()))?;
             }
             Ok(ExitCode::SUCCESS)
         }

@@ -1,0 +1,533 @@
+//! The pipeline side of the grasp scorer (issue 11): reads a build's `splits`, `grasps`,
+//! `grasp_labels` and `clouds` into labelled gripper-frame crops, trains
+//! `langshape-grasp-score`'s network with checkpoints and resume, and evaluates it.
+//!
+//! An example is one labelled grasp of a split key (object, part) with one partial view of
+//! its object. Grasps and clouds are both stored in the object frame, so the crop needs no
+//! transform: the view's points are cropped to the grasp's closing region directly. The
+//! view is drawn by a seeded shuffle among the views of the placements in which the grasp is
+//! reachable (`grasps.reachable`), then the other views; the first whose crop is not empty
+//! is used, and a grasp every view leaves empty is skipped (counted). The MuJoCo label is the
+//! same whichever view is used: the trial runs on the object alone.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use langshape_geometry::gripper::GripperConfig;
+use langshape_geometry::{Rng, SeedKey, pose_from_row_major};
+use langshape_grasp_score::{
+    CroppedGrasp, EncoderKind, GraspCrop, ScoreMetrics, Scorer, ScorerBatch, ScorerConfig,
+    ScorerModel, Trainer, crop_in_gripper, load_checkpoint, save_checkpoint, score_metrics,
+};
+use langshape_schema::CloudKind;
+use rayon::prelude::*;
+use serde::Serialize;
+
+pub use crate::grounding::{SplitMode, dataset_fingerprint};
+use crate::writer::read_parquet;
+
+/// Loads a checkpoint folder of `langshape train-scorer` for scoring candidates.
+pub fn load_scorer(model_dir: &Path) -> Result<Scorer> {
+    Scorer::load(model_dir).with_context(|| {
+        format!(
+            "loading the grasp scorer in {} (train one with langshape train-scorer)",
+            model_dir.display()
+        )
+    })
+}
+
+/// One labelled crop.
+#[derive(Debug, Clone)]
+pub struct ScorerExample {
+    pub object_id: String,
+    pub part_label: u8,
+    pub grasp_index: u32,
+    /// The `clouds` observation the crop was taken from.
+    pub observation: u16,
+    pub success: bool,
+    /// Index of (object, part) among the split's keys with examples, in key order.
+    pub group: usize,
+    pub crop: GraspCrop,
+}
+
+/// The examples of one split and what was left out.
+#[derive(Debug, Default)]
+pub struct ScorerExamples {
+    pub examples: Vec<ScorerExample>,
+    /// Split keys (object, part) with at least one example.
+    pub groups: usize,
+    /// Labelled grasps of the split whose crop was empty in every view.
+    pub skipped_empty: usize,
+    /// Grasps of the split without a `grasp_labels` row (a build without labels).
+    pub unlabelled: usize,
+}
+
+fn shard_files(dir: &Path, table: &str) -> Result<Vec<PathBuf>> {
+    let folder = dir.join(table);
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&folder)
+        .with_context(|| {
+            format!(
+                "{}: no `{table}` table (build the dataset first)",
+                folder.display()
+            )
+        })?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "parquet")
+                && p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with("shard-"))
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        bail!("{}: no shard files", folder.display());
+    }
+    Ok(files)
+}
+
+/// The gripper a build was made with: `manifest.gripper` of its `dataset.json`.
+pub fn dataset_gripper(dir: &Path) -> Result<GripperConfig> {
+    let path = dir.join("dataset.json");
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "{}: not a finished build (run langshape finalize)",
+            path.display()
+        )
+    })?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    match v.get("manifest").and_then(|m| m.get("gripper")) {
+        Some(g) => serde_json::from_value(g.clone())
+            .with_context(|| format!("{}: manifest.gripper", path.display())),
+        None => bail!(
+            "{}: no manifest.gripper (written by another langshape version?)",
+            path.display()
+        ),
+    }
+}
+
+struct View {
+    placement: u16,
+    observation: u16,
+    points: Vec<[f32; 3]>,
+}
+
+/// Reads the labelled crops of one split (`split` = train, val or test).
+pub fn load_scorer_examples(
+    dir: &Path,
+    split_mode: SplitMode,
+    split: &str,
+    gripper: &GripperConfig,
+    num_points: usize,
+    seed: u64,
+) -> Result<ScorerExamples> {
+    let mut keys: BTreeSet<(String, u8)> = BTreeSet::new();
+    for f in shard_files(dir, "splits")? {
+        let rows = langshape_schema::splits::splits_from_batch(&read_parquet(&f)?)
+            .with_context(|| f.display().to_string())?;
+        for r in rows {
+            let s = match split_mode {
+                SplitMode::PartWise => &r.part_wise,
+                SplitMode::ObjectWise => &r.object_wise,
+            };
+            if s == split {
+                keys.insert((r.object_id, r.part_label));
+            }
+        }
+    }
+    let mut labels: BTreeMap<(String, u8, u32), bool> = BTreeMap::new();
+    for f in shard_files(dir, "grasp_labels")? {
+        let rows = langshape_schema::grasp_labels::grasp_labels_from_batch(&read_parquet(&f)?)
+            .with_context(|| f.display().to_string())?;
+        for r in rows {
+            if keys.contains(&(r.object_id.clone(), r.part_label)) {
+                labels.insert((r.object_id, r.part_label, r.grasp_index), r.success);
+            }
+        }
+    }
+    // (object, part, index, object_from_grasp, reachable per placement, success)
+    type Labelled = (String, u8, u32, [f64; 16], Vec<bool>, bool);
+    let mut grasps: Vec<Labelled> = Vec::new();
+    let mut unlabelled = 0usize;
+    for f in shard_files(dir, "grasps")? {
+        let rows = langshape_schema::grasps::grasps_from_batch(&read_parquet(&f)?)
+            .with_context(|| f.display().to_string())?;
+        for r in rows {
+            if !keys.contains(&(r.object_id.clone(), r.part_label)) {
+                continue;
+            }
+            match labels.get(&(r.object_id.clone(), r.part_label, r.grasp_index)) {
+                Some(&success) => grasps.push((
+                    r.object_id,
+                    r.part_label,
+                    r.grasp_index,
+                    r.object_from_grasp,
+                    r.reachable,
+                    success,
+                )),
+                None => unlabelled += 1,
+            }
+        }
+    }
+    grasps.sort_by(|a, b| (&a.0, a.1, a.2).cmp(&(&b.0, b.1, b.2)));
+    let objects: BTreeSet<&str> = grasps.iter().map(|g| g.0.as_str()).collect();
+    let mut views: BTreeMap<String, Vec<View>> = BTreeMap::new();
+    for f in shard_files(dir, "clouds")? {
+        let rows = langshape_schema::tables::clouds_from_batch(&read_parquet(&f)?)
+            .with_context(|| f.display().to_string())?;
+        for r in rows {
+            if r.kind != CloudKind::Partial || !objects.contains(r.object_id.as_str()) {
+                continue;
+            }
+            let Some(placement) = r.placement else {
+                continue;
+            };
+            views.entry(r.object_id).or_default().push(View {
+                placement,
+                observation: r.observation,
+                points: r.points,
+            });
+        }
+    }
+    for v in views.values_mut() {
+        v.sort_by_key(|v| v.observation);
+    }
+    let crops: Vec<Option<(u16, GraspCrop)>> = grasps
+        .par_iter()
+        .map(|(object_id, part, index, pose, reachable, _)| {
+            let Some(object_views) = views.get(object_id) else {
+                return Ok(None);
+            };
+            let key = |stage: &'static str| SeedKey {
+                build_seed: seed,
+                stage,
+                object_id,
+                part: i64::from(*part),
+                index: u64::from(*index),
+            };
+            let reach = |v: &View| reachable.get(usize::from(v.placement)).copied() == Some(true);
+            let mut first: Vec<&View> = object_views.iter().filter(|v| reach(v)).collect();
+            let mut rest: Vec<&View> = object_views.iter().filter(|v| !reach(v)).collect();
+            let mut rng = key("grasp_score_view").rng();
+            rng.shuffle(&mut first);
+            rng.shuffle(&mut rest);
+            let object_from_grasp = pose_from_row_major(pose);
+            let crop_seed = key("grasp_score_crop").seed()[0];
+            for v in first.into_iter().chain(rest) {
+                let c = crop_in_gripper(
+                    &v.points,
+                    &object_from_grasp,
+                    gripper,
+                    num_points,
+                    crop_seed,
+                )?;
+                if let CroppedGrasp::Points(c) = c {
+                    return Ok(Some((v.observation, c)));
+                }
+            }
+            Ok(None)
+        })
+        .collect::<Result<_, langshape_grasp_score::ScoreError>>()?;
+    let mut out = ScorerExamples {
+        unlabelled,
+        ..ScorerExamples::default()
+    };
+    let mut group_of: BTreeMap<(String, u8), usize> = BTreeMap::new();
+    for ((object_id, part_label, grasp_index, _, _, success), crop) in grasps.into_iter().zip(crops)
+    {
+        let Some((observation, crop)) = crop else {
+            out.skipped_empty += 1;
+            continue;
+        };
+        let next = group_of.len();
+        let group = *group_of
+            .entry((object_id.clone(), part_label))
+            .or_insert(next);
+        out.examples.push(ScorerExample {
+            object_id,
+            part_label,
+            grasp_index,
+            observation,
+            success,
+            group,
+            crop,
+        });
+    }
+    out.groups = group_of.len();
+    Ok(out)
+}
+
+/// The metrics of a model on examples.
+pub fn evaluate(model: &ScorerModel, data: &ScorerExamples) -> Result<ScoreMetrics> {
+    let mut probs = Vec::with_capacity(data.examples.len());
+    for chunk in data.examples.chunks(langshape_grasp_score::SCORE_BATCH) {
+        let crops: Vec<&GraspCrop> = chunk.iter().map(|e| &e.crop).collect();
+        let batch = ScorerBatch::new(&model.config, &crops, None, model.device())?;
+        probs.extend(model.probabilities(&batch)?);
+    }
+    let labels: Vec<bool> = data.examples.iter().map(|e| e.success).collect();
+    let groups: Vec<usize> = data.examples.iter().map(|e| e.group).collect();
+    Ok(score_metrics(&probs, &labels, &groups)?)
+}
+
+/// Options of `langshape train-scorer`.
+#[derive(Debug, Clone)]
+pub struct TrainScorerOptions {
+    pub dir: PathBuf,
+    pub out: PathBuf,
+    pub split_mode: SplitMode,
+    pub epochs: u32,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    pub seed: u64,
+    /// Network of a fresh model (a resumed one keeps its checkpoint's).
+    pub encoder: EncoderKind,
+    pub num_points: usize,
+    /// Cap on training examples per epoch (a quick run on a big build).
+    pub max_examples: Option<usize>,
+}
+
+/// What `train-scorer` reports (and writes with `--json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainScorerReport {
+    pub dataset_fingerprint: String,
+    pub split_mode: String,
+    pub encoder: EncoderKind,
+    pub epochs_done: u32,
+    pub steps_done: u64,
+    pub train_examples: usize,
+    pub train_skipped_empty: usize,
+    pub val_examples: usize,
+    /// Mean training examples per second over the epochs this run trained (None if none).
+    pub train_examples_per_s: Option<f64>,
+    /// The split the metrics are of: `val`, or `train` when the val split has no examples.
+    pub evaluated_on: String,
+    pub metrics: ScoreMetrics,
+}
+
+fn split_name(m: SplitMode) -> &'static str {
+    match m {
+        SplitMode::PartWise => "part_wise",
+        SplitMode::ObjectWise => "object_wise",
+    }
+}
+
+/// `langshape train-scorer`: trains on the train split, reports validation metrics per epoch,
+/// checkpoints into `out` after every epoch and resumes from it (same dataset only).
+pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
+    let fingerprint = dataset_fingerprint(&opts.dir)?;
+    let gripper = dataset_gripper(&opts.dir)?;
+    let meta_path = opts.out.join(langshape_grasp_score::checkpoint::META_FILE);
+    let (model, start_epoch, mut step) = if meta_path.exists() {
+        let (model, meta) = load_checkpoint(&opts.out, &candle_core::Device::Cpu)
+            .with_context(|| format!("reading the checkpoint in {}", opts.out.display()))?;
+        if meta.dataset_fingerprint != fingerprint {
+            bail!(
+                "{}: checkpoint trained on {} but {} is {fingerprint}; use another --out",
+                opts.out.display(),
+                meta.dataset_fingerprint,
+                opts.dir.display()
+            );
+        }
+        if meta.gripper != gripper {
+            bail!(
+                "{}: checkpoint's gripper differs from {}'s manifest; use another --out",
+                opts.out.display(),
+                opts.dir.display()
+            );
+        }
+        if model.config.encoder != opts.encoder || model.config.num_points != opts.num_points {
+            eprintln!(
+                "note: resuming keeps the checkpoint's network ({:?}, {} points)",
+                model.config.encoder, model.config.num_points
+            );
+        }
+        eprintln!(
+            "resuming from {} (epoch {}, step {})",
+            opts.out.display(),
+            meta.epoch,
+            meta.step
+        );
+        (model, meta.epoch, meta.step)
+    } else {
+        let mut config = ScorerConfig::new(opts.encoder);
+        config.num_points = opts.num_points;
+        config.seed = opts.seed;
+        (ScorerModel::new(config, &candle_core::Device::Cpu)?, 0, 0)
+    };
+    let (num_points, data_seed) = (model.config.num_points, model.config.seed);
+    let load = |split: &str| {
+        load_scorer_examples(
+            &opts.dir,
+            opts.split_mode,
+            split,
+            &gripper,
+            num_points,
+            data_seed,
+        )
+    };
+    let train_data = load("train")?;
+    let val_data = load("val")?;
+    if train_data.examples.is_empty() {
+        bail!(
+            "{}: no labelled grasps with a non-empty crop in the {} train split ({} unlabelled, {} empty)",
+            opts.dir.display(),
+            split_name(opts.split_mode),
+            train_data.unlabelled,
+            train_data.skipped_empty
+        );
+    }
+    let positives = train_data.examples.iter().filter(|e| e.success).count();
+    eprintln!(
+        "train: {} examples ({} successes) over {} parts, {} empty crops skipped; val: {} examples",
+        train_data.examples.len(),
+        positives,
+        train_data.groups,
+        train_data.skipped_empty,
+        val_data.examples.len()
+    );
+    let mut trainer = Trainer::new(model, opts.learning_rate)?;
+    let (mut trained, mut seconds) = (0usize, 0.0f64);
+    let training_json = |epoch_metrics: Option<&ScoreMetrics>| {
+        serde_json::json!({
+            "split_mode": split_name(opts.split_mode),
+            "batch_size": opts.batch_size,
+            "learning_rate": opts.learning_rate,
+            "epochs": opts.epochs,
+            "max_examples": opts.max_examples,
+            "val": epoch_metrics,
+        })
+    };
+    for epoch in start_epoch..opts.epochs {
+        let mut order: Vec<&ScorerExample> = train_data.examples.iter().collect();
+        Rng::from_u64(data_seed ^ u64::from(epoch).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+            .shuffle(&mut order);
+        if let Some(m) = opts.max_examples {
+            order.truncate(m);
+        }
+        let bar = indicatif::ProgressBar::new(order.len() as u64);
+        let (mut loss_sum, mut batches) = (0.0f64, 0u32);
+        let started = std::time::Instant::now();
+        for chunk in order.chunks(opts.batch_size.max(1)) {
+            let crops: Vec<&GraspCrop> = chunk.iter().map(|e| &e.crop).collect();
+            let labels: Vec<bool> = chunk.iter().map(|e| e.success).collect();
+            let batch = ScorerBatch::new(
+                &trainer.model.config,
+                &crops,
+                Some(&labels),
+                trainer.model.device(),
+            )?;
+            let loss = trainer.step(&batch)?;
+            loss_sum += f64::from(loss);
+            batches += 1;
+            step += 1;
+            bar.inc(chunk.len() as u64);
+            bar.set_message(format!("epoch {} loss {loss:.4}", epoch + 1));
+        }
+        bar.finish_and_clear();
+        let elapsed = started.elapsed().as_secs_f64();
+        trained += order.len();
+        seconds += elapsed;
+        let val = if val_data.examples.is_empty() {
+            None
+        } else {
+            Some(evaluate(&trainer.model, &val_data)?)
+        };
+        eprintln!(
+            "epoch {}/{}: mean loss {:.4}, {:.0} examples/s{}",
+            epoch + 1,
+            opts.epochs,
+            loss_sum / f64::from(batches.max(1)),
+            order.len() as f64 / elapsed.max(1e-9),
+            val.as_ref().map_or(String::new(), |v| format!(
+                ", val accuracy {:.3}, AUC {}, top-1 success {}",
+                v.accuracy,
+                fmt_opt(v.auc),
+                fmt_opt(v.top1_success_rate)
+            ))
+        );
+        save_checkpoint(
+            &trainer.model,
+            &gripper,
+            &opts.out,
+            &fingerprint,
+            epoch + 1,
+            step,
+            training_json(val.as_ref()),
+        )?;
+    }
+    let (evaluated_on, metrics) = if val_data.examples.is_empty() {
+        ("train", evaluate(&trainer.model, &train_data)?)
+    } else {
+        ("val", evaluate(&trainer.model, &val_data)?)
+    };
+    Ok(TrainScorerReport {
+        dataset_fingerprint: fingerprint,
+        split_mode: split_name(opts.split_mode).to_owned(),
+        encoder: trainer.model.config.encoder,
+        epochs_done: opts.epochs.max(start_epoch),
+        steps_done: step,
+        train_examples: train_data.examples.len(),
+        train_skipped_empty: train_data.skipped_empty,
+        val_examples: val_data.examples.len(),
+        train_examples_per_s: (seconds > 0.0).then(|| trained as f64 / seconds),
+        evaluated_on: evaluated_on.to_owned(),
+        metrics,
+    })
+}
+
+/// `langshape eval-scorer`: the metrics of a checkpoint on one split of a build.
+pub fn eval(
+    dir: &Path,
+    model_dir: &Path,
+    split_mode: SplitMode,
+    split: &str,
+) -> Result<ScoreMetrics> {
+    let scorer = load_scorer(model_dir)?;
+    let fingerprint = dataset_fingerprint(dir)?;
+    if let Some(meta) = scorer.meta()
+        && meta.dataset_fingerprint != fingerprint
+    {
+        eprintln!(
+            "note: the scorer was trained on another dataset ({})",
+            meta.dataset_fingerprint
+        );
+    }
+    let data = load_scorer_examples(
+        dir,
+        split_mode,
+        split,
+        scorer.gripper(),
+        scorer.config().num_points,
+        scorer.config().seed,
+    )?;
+    if data.examples.is_empty() {
+        bail!(
+            "{}: no labelled grasps with a non-empty crop in the {} {split} split",
+            dir.display(),
+            split_name(split_mode)
+        );
+    }
+    evaluate(scorer.model(), &data)
+}
+
+fn fmt_opt(v: Option<f64>) -> String {
+    v.map_or_else(|| "n/a".to_owned(), |x| format!("{x:.3}"))
+}
+
+/// One line of the metrics, as the CLI prints them.
+pub fn format_metrics(m: &ScoreMetrics) -> String {
+    format!(
+        "examples {} ({} successes): accuracy {:.3}  precision {}  recall {}  AUC {}  top-1 success per part {} (random pick {}) over {} parts",
+        m.examples,
+        m.positives,
+        m.accuracy,
+        fmt_opt(m.precision),
+        fmt_opt(m.recall),
+        fmt_opt(m.auc),
+        fmt_opt(m.top1_success_rate),
+        fmt_opt(m.random_success_rate),
+        m.groups
+    )
+}

@@ -1,0 +1,157 @@
+//! End-to-end test of `langshape train-scorer` and `langshape eval-scorer` over a real build
+//! of one procedural mug: one capped epoch writes a checkpoint naming the build's
+//! dataset.json, a second run resumes instead of starting over (and a finished one trains
+//! nothing), the JSON report carries the metrics, and the library's `load_scorer` scores the
+//! dataset's own grasps on a partial view identically twice; another dataset is refused.
+
+// Test helpers outside #[test] functions fail loudly by design.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod support;
+
+use langshape_geometry::pose_from_row_major;
+use langshape_schema::CloudKind;
+use support::{build_ok, langshape, manifest, ok, read_rows, stdout_and_stderr};
+
+#[test]
+fn train_resume_eval_and_score_on_a_one_mug_build() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = manifest(tmp.path(), "mug", &["mug"], 1, "");
+    let build = tmp.path().join("build");
+    build_ok(&m, &build);
+    let model = tmp.path().join("scorer");
+    let report = tmp.path().join("report.json");
+    let (b, md, rp) = (
+        build.to_str().unwrap(),
+        model.to_str().unwrap(),
+        report.to_str().unwrap(),
+    );
+    // 40 examples per epoch in batches of 16: 3 steps per epoch
+    let args = |epochs: &'static str| {
+        vec![
+            "train-scorer",
+            b,
+            "--out",
+            md,
+            "--epochs",
+            epochs,
+            "--batch-size",
+            "16",
+            "--max-examples",
+            "40",
+            "--num-points",
+            "64",
+            "--json",
+            rp,
+        ]
+    };
+    let stdout = ok(&args("1"));
+    // one object: every part-wise key is train, so the metrics are the train split's
+    assert!(stdout.contains("train split: examples"), "{stdout}");
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model.join("checkpoint.json")).unwrap())
+            .unwrap();
+    let digest = {
+        use sha2::Digest;
+        let d = sha2::Sha256::digest(std::fs::read(build.join("dataset.json")).unwrap());
+        format!(
+            "sha256:{}",
+            d.iter().map(|b| format!("{b:02x}")).collect::<String>()
+        )
+    };
+    assert_eq!(meta["model"], "langshape-grasp-scorer");
+    assert_eq!(meta["dataset_fingerprint"], digest.as_str());
+    assert_eq!(
+        (meta["epoch"].as_u64(), meta["step"].as_u64()),
+        (Some(1), Some(3))
+    );
+    assert_eq!(meta["config"]["num_points"], 64);
+    assert!(model.join("model.safetensors").is_file());
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["evaluated_on"], "train");
+    assert_eq!(r["dataset_fingerprint"], digest.as_str());
+    let examples = r["metrics"]["examples"].as_u64().unwrap();
+    assert!(
+        examples > 40,
+        "the mug has more labelled grasps than the cap: {r}"
+    );
+    assert!(r["train_examples_per_s"].as_f64().unwrap() > 0.0);
+    let acc = r["metrics"]["accuracy"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&acc));
+
+    // resume: epoch 2 only, so 3 more steps, not 6
+    let out = langshape(&args("2"));
+    let text = stdout_and_stderr(&out);
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("resuming from"), "{text}");
+    assert!(
+        text.contains("epoch 2/2") && !text.contains("epoch 1/2"),
+        "{text}"
+    );
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model.join("checkpoint.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        (meta["epoch"].as_u64(), meta["step"].as_u64()),
+        (Some(2), Some(6))
+    );
+    // a finished run trains nothing and leaves the checkpoint as it was
+    let weights = std::fs::read(model.join("model.safetensors")).unwrap();
+    let text = stdout_and_stderr(&langshape(&args("2")));
+    assert!(!text.contains("epoch 2/2"), "{text}");
+    assert_eq!(
+        std::fs::read(model.join("model.safetensors")).unwrap(),
+        weights
+    );
+
+    let stdout = ok(&["eval-scorer", b, "--model", md, "--split", "train"]);
+    assert!(stdout.contains("AUC"), "{stdout}");
+
+    // the library API the detector uses: the dataset's grasps on one partial view, twice
+    let scorer = langshape::scorer::load_scorer(&model).unwrap();
+    assert_eq!(scorer.config().num_points, 64);
+    let clouds = read_rows(
+        &build,
+        "clouds",
+        langshape_schema::tables::clouds_from_batch,
+    );
+    let view = clouds
+        .iter()
+        .find(|c| c.kind == CloudKind::Partial)
+        .unwrap();
+    let grasps = read_rows(
+        &build,
+        "grasps",
+        langshape_schema::grasps::grasps_from_batch,
+    );
+    let poses: Vec<_> = grasps
+        .iter()
+        .map(|g| pose_from_row_major(&g.object_from_grasp))
+        .collect();
+    let a = scorer.score_checked(&view.points, &poses, 7).unwrap();
+    assert_eq!(a.len(), poses.len());
+    assert!(a.iter().flatten().all(|p| (0.0..=1.0).contains(p)));
+    assert!(
+        a.iter().any(Option::is_some),
+        "some grasp sees points in the view"
+    );
+    assert_eq!(a, scorer.score_checked(&view.points, &poses, 7).unwrap());
+    assert_eq!(
+        scorer.score(&view.points, &poses, 7).unwrap(),
+        a.iter().map(|p| p.unwrap_or(0.0)).collect::<Vec<_>>()
+    );
+
+    // another dataset's checkpoint is refused: the same build with other dataset.json bytes
+    let json = build.join("dataset.json");
+    let mut bytes = std::fs::read(&json).unwrap();
+    bytes.extend_from_slice(b" \n");
+    std::fs::write(&json, bytes).unwrap();
+    let out = langshape(&args("3"));
+    assert!(!out.status.success());
+    assert!(
+        stdout_and_stderr(&out).contains("use another --out"),
+        "{}",
+        stdout_and_stderr(&out)
+    );
+}
