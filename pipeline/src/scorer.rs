@@ -379,12 +379,19 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         );
     }
     let positives = train_data.examples.iter().filter(|e| e.success).count();
+    let mut inside: Vec<usize> = train_data
+        .examples
+        .iter()
+        .map(|e| e.crop.points_inside)
+        .collect();
+    inside.sort_unstable();
     eprintln!(
-        "train: {} examples ({} successes) over {} parts, {} empty crops skipped; val: {} examples",
+        "train: {} examples ({} successes) over {} parts, {} empty crops skipped, median {} points between the fingers; val: {} examples",
         train_data.examples.len(),
         positives,
         train_data.groups,
         train_data.skipped_empty,
+        inside[inside.len() / 2],
         val_data.examples.len()
     );
     let mut trainer = Trainer::new(model, opts.learning_rate)?;

@@ -26,11 +26,12 @@ pub const INPUT_CHANNELS: usize = 6;
 
 /// Which point encoder the scorer uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
 pub enum EncoderKind {
     /// Shared MLP + max-pool (PointNetGPD's encoder).
+    #[serde(rename = "pointnet")]
     PointNet,
     /// Single-scale-grouping set abstraction (the paper's choice for LangPartGPD).
+    #[serde(rename = "pointnet++")]
     PointNetPlusPlus,
 }
 
@@ -660,5 +661,8 @@ mod tests {
             EncoderKind::PointNetPlusPlus
         );
         assert!("resnet".parse::<EncoderKind>().is_err());
+        // checkpoints and reports spell them as the CLI does
+        let json = serde_json::to_string(&EncoderKind::PointNetPlusPlus).unwrap();
+        assert_eq!(json, "\"pointnet++\"");
     }
 }
