@@ -12,10 +12,12 @@ manifest=${1:-manifests/grounding.toml}
 name=$(sed -n 's/^name = "\(.*\)"/\1/p' "$manifest" | head -1)
 data=build/$name
 models=build/$name-models
-bin=target/release/langshape
+bin=${LANGSHAPE_BIN:-target/release/langshape}
 
-bash scripts/setup.sh
-cargo build --release -p langshape
+if [ -z "${LANGSHAPE_BIN:-}" ]; then
+  bash scripts/setup.sh
+  cargo build --release -p langshape
+fi
 mkdir -p "$models" bench-results
 start=$(date +%s)
 "$bin" build "$manifest" --out "$data" --quiet
@@ -25,8 +27,11 @@ for split in part_wise object_wise; do
   for method in zero scratch langpartgpd; do
     out=$models/$method-$split
     t0=$(date +%s)
+    # Zero-grounding trains only its segmentation network, which converges in fewer epochs
+    extra=()
+    if [ "$method" = zero ]; then extra=(--epochs 2); fi
     "$bin" train-grounding "$manifest" --data "$data" --method "$method" --split-mode "$split" \
-      --out "$out" 2>&1 | tee "$models/$method-$split.log"
+      --out "$out" "${extra[@]}" 2>&1 | tr '\r' '\n' | grep -v ' examples ' | tee "$models/$method-$split.log"
     echo "$method $split: $(( $(date +%s) - t0 )) s" | tee -a "$models/times.txt"
     args+=(--model "$out")
   done

@@ -42,9 +42,13 @@ fn train_resume_select_and_eval_on_a_one_mug_build() {
     // one object: every part-wise key is in train, so there is no validation split
     assert!(stdout.contains("no validation split"), "{stdout}");
     let first = meta(&model);
+    // the fingerprint covers dataset.json's `tables` (every shard's sha256), not its manifest
     let digest = {
         use sha2::Digest;
-        let d = sha2::Sha256::digest(std::fs::read(build.join("dataset.json")).unwrap());
+        let dataset: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(build.join("dataset.json")).unwrap())
+                .unwrap();
+        let d = sha2::Sha256::digest(serde_json::to_string(&dataset["tables"]).unwrap());
         format!(
             "sha256:{}",
             d.iter().map(|b| format!("{b:02x}")).collect::<String>()

@@ -53,7 +53,11 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
             .unwrap();
     let digest = {
         use sha2::Digest;
-        let d = sha2::Sha256::digest(std::fs::read(build.join("dataset.json")).unwrap());
+        // the fingerprint covers dataset.json's `tables` (every shard's sha256)
+        let dataset: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(build.join("dataset.json")).unwrap())
+                .unwrap();
+        let d = sha2::Sha256::digest(serde_json::to_string(&dataset["tables"]).unwrap());
         format!(
             "sha256:{}",
             d.iter().map(|b| format!("{b:02x}")).collect::<String>()
@@ -142,11 +146,12 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
         a.iter().map(|p| p.unwrap_or(0.0)).collect::<Vec<_>>()
     );
 
-    // another dataset's checkpoint is refused: the same build with other dataset.json bytes
+    // another dataset's checkpoint is refused: the same build with another shard checksum
     let json = build.join("dataset.json");
-    let mut bytes = std::fs::read(&json).unwrap();
-    bytes.extend_from_slice(b" \n");
-    std::fs::write(&json, bytes).unwrap();
+    let mut dataset: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    dataset["tables"]["grasps"]["shards"][0]["sha256"] = "0".repeat(64).into();
+    std::fs::write(&json, dataset.to_string()).unwrap();
     let out = langshape(&args("3"));
     assert!(!out.status.success());
     assert!(

@@ -179,17 +179,27 @@ fn shard_files(dir: &Path, table: &str) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-/// The training data's fingerprint: SHA-256 of the build's `dataset.json` (which lists every
-/// shard's sha256), so a checkpoint names exactly the bytes it was trained on.
+/// The training data's fingerprint: SHA-256 of the `tables` entry of the build's
+/// `dataset.json` (every shard's path, rows and sha256), so a checkpoint names exactly the
+/// bytes it was trained on. The rest of dataset.json (the manifest with its `[grounding]`
+/// section, generator version) stays out: retuning training must not make the data "other".
 pub fn dataset_fingerprint(dir: &Path) -> Result<String> {
     let path = dir.join("dataset.json");
-    let bytes = std::fs::read(&path).with_context(|| {
+    let text = std::fs::read_to_string(&path).with_context(|| {
         format!(
             "{}: not a finished build (run langshape finalize)",
             path.display()
         )
     })?;
-    Ok(format!("sha256:{}", crate::writer::sha256_hex(&bytes)))
+    let value: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let tables = value
+        .get("tables")
+        .with_context(|| format!("{}: no `tables` entry", path.display()))?;
+    Ok(format!(
+        "sha256:{}",
+        crate::writer::sha256_hex(serde_json::to_string(tables)?.as_bytes())
+    ))
 }
 
 /// The clouds of one object an example may show, before downsampling.
