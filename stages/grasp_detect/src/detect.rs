@@ -1,0 +1,599 @@
+//! Region-constrained antipodal sampling on an observed cloud: seed point, closing axis in
+//! the friction cone, far contact on the closing line among the cloud's points, jaw width,
+//! gripper boxes against the cloud, the table plane.
+
+use kiddo::SquaredEuclidean;
+use langshape_geometry::frames::{pose_to_row_major, rotation_from_axes};
+use langshape_geometry::gripper::{GripperBox, GripperConfig};
+use langshape_geometry::{Pose, Rng};
+use nalgebra::{Point3, Translation3, Vector3};
+
+use crate::normals::{Facing, Tree, build_tree, normals_with_tree, p64};
+use crate::{DetectError, DetectParams};
+
+/// The stage name in every random stream's key.
+pub const STAGE: &str = "grasp_detect";
+
+/// One good grasp candidate, in the cloud's frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// Grasp frame (x approach, y closing from contact a to contact b, z = x cross y; origin
+    /// between the contacts) in the cloud frame.
+    pub cloud_from_grasp: Pose,
+    /// Distance between the two contacts.
+    pub width_m: f64,
+    /// Jaw opening during the approach (width plus the clearance on each side).
+    pub open_width_m: f64,
+    /// Cloud indices of the seed (left finger, -y) and far (right finger, +y) contacts.
+    pub contact_a: usize,
+    pub contact_b: usize,
+    pub contact_a_m: [f64; 3],
+    pub contact_b_m: [f64; 3],
+    /// Estimated (PCA) normals at the contacts.
+    pub normal_a: [f64; 3],
+    pub normal_b: [f64; 3],
+    /// Approach angle around the closing axis from the reference approach (from the sensor,
+    /// or towards the centroid), radians.
+    pub approach_angle_rad: f64,
+    /// The sampling trial (1-based) that produced it.
+    pub trial: u32,
+}
+
+impl Candidate {
+    /// Row-major 4x4 of `cloud_from_grasp` (the dataset's on-disk pose form).
+    pub fn cloud_from_grasp_row_major(&self) -> [f64; 16] {
+        pose_to_row_major(&self.cloud_from_grasp)
+    }
+
+    /// The unit closing axis (grasp y) in the cloud frame.
+    pub fn closing_axis(&self) -> Vector3<f64> {
+        self.cloud_from_grasp.rotation * Vector3::y()
+    }
+}
+
+/// Counts of rejected trials (and approaches) by reason.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Rejections {
+    /// No cloud point on the closing line within the opening.
+    pub no_far_contact: u32,
+    /// The far contact is outside the grounded region.
+    pub far_outside_region: u32,
+    /// The contacts are wider apart than the gripper opens.
+    pub too_wide: u32,
+    /// The contact line leaves the far contact's friction cone.
+    pub outside_cone: u32,
+    /// Contact pairs with no approach left.
+    pub no_free_approach: u32,
+    /// Approaches (not trials) with a cloud point inside a gripper box.
+    pub approach_collides: u32,
+    /// Approaches with a gripper corner below the table.
+    pub approach_below_table: u32,
+}
+
+/// The outcome of one detection.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    pub candidates: Vec<Candidate>,
+    /// Sampling trials run (at most `max_trials`).
+    pub trials: u32,
+    /// The trial budget ran out before `max_candidates` were found.
+    pub cap_reached: bool,
+    /// Cloud points eligible as seeds (within the region radius of the region; every point
+    /// when sampling globally).
+    pub seed_points: usize,
+    pub rejected: Rejections,
+}
+
+/// An observed cloud prepared for sampling: its k-d tree and normals (built once, shared by
+/// every region and every configuration).
+pub struct CloudScene<'c> {
+    points: &'c [[f32; 3]],
+    normals: Vec<Vector3<f64>>,
+    centroid: Point3<f64>,
+    /// The sensor of every point (one for a single view, none for a full cloud).
+    viewpoints: Viewpoints,
+}
+
+enum Viewpoints {
+    None,
+    One(Point3<f64>),
+    PerPoint(Vec<Point3<f64>>),
+}
+
+/// Any unit vector perpendicular to `v` (unit).
+fn perpendicular(v: &Vector3<f64>) -> Vector3<f64> {
+    let a = if v.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    v.cross(&a).normalize()
+}
+
+impl<'c> CloudScene<'c> {
+    /// Estimates the normals (PCA over `params.normal_neighbours`). `viewpoint_m`: the
+    /// sensor's position in the cloud frame (normals face it and approaches come from it).
+    pub fn new(
+        points: &'c [[f32; 3]],
+        params: &DetectParams,
+        viewpoint_m: Option<[f64; 3]>,
+    ) -> Result<Self, DetectError> {
+        let facing = match viewpoint_m {
+            Some(v) => Facing::Viewpoint(v),
+            None => Facing::Centroid,
+        };
+        Self::with_facing(points, params, &facing)
+    }
+
+    /// A cloud merged from several views: `viewpoint_of_point_m[i]` is the sensor that saw
+    /// point `i` (its normal faces it, approaches from a seed come from it).
+    pub fn multi_view(
+        points: &'c [[f32; 3]],
+        params: &DetectParams,
+        viewpoint_of_point_m: &[[f64; 3]],
+    ) -> Result<Self, DetectError> {
+        if viewpoint_of_point_m.len() != points.len() {
+            return Err(DetectError::ViewpointLength {
+                viewpoints: viewpoint_of_point_m.len(),
+                points: points.len(),
+            });
+        }
+        Self::with_facing(points, params, &Facing::PerPoint(viewpoint_of_point_m))
+    }
+
+    fn with_facing(
+        points: &'c [[f32; 3]],
+        params: &DetectParams,
+        facing: &Facing<'_>,
+    ) -> Result<Self, DetectError> {
+        params.validate()?;
+        let k = params.normal_neighbours as usize;
+        if points.len() <= k {
+            return Err(DetectError::TooFewPoints {
+                points: points.len(),
+                needed: k + 1,
+            });
+        }
+        if let Some(index) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+            return Err(DetectError::NonFinite { index });
+        }
+        let tree = build_tree(points)?;
+        let normals = normals_with_tree(points, &tree, k, facing);
+        let centroid = Point3::from(
+            points
+                .iter()
+                .fold(Vector3::zeros(), |a, p| a + p64(p).coords)
+                / points.len() as f64,
+        );
+        Ok(Self {
+            points,
+            normals,
+            centroid,
+            viewpoints: match facing {
+                Facing::Centroid => Viewpoints::None,
+                Facing::Viewpoint(v) => Viewpoints::One(Point3::from(*v)),
+                Facing::PerPoint(v) => {
+                    Viewpoints::PerPoint(v.iter().map(|v| Point3::from(*v)).collect())
+                }
+            },
+        })
+    }
+
+    pub fn points(&self) -> &[[f32; 3]] {
+        self.points
+    }
+
+    pub fn normals(&self) -> &[Vector3<f64>] {
+        &self.normals
+    }
+
+    /// Which points may carry a contact: those whose nearest region point is within
+    /// `radius_m` (all points without a region).
+    pub fn eligible(
+        &self,
+        region: Option<&[bool]>,
+        radius_m: f64,
+    ) -> Result<Vec<bool>, DetectError> {
+        let Some(mask) = region else {
+            return Ok(vec![true; self.points.len()]);
+        };
+        if mask.len() != self.points.len() {
+            return Err(DetectError::RegionLength {
+                mask: mask.len(),
+                points: self.points.len(),
+            });
+        }
+        let region_pts: Vec<[f32; 3]> = self
+            .points
+            .iter()
+            .zip(mask)
+            .filter(|(_, m)| **m)
+            .map(|(p, _)| *p)
+            .collect();
+        if region_pts.is_empty() {
+            return Ok(vec![false; self.points.len()]);
+        }
+        let tree: Tree = build_tree(&region_pts)?;
+        let r2 = (radius_m * radius_m) as f32;
+        Ok(self
+            .points
+            .iter()
+            .map(|p| {
+                tree.query(p)
+                    .nearest_one::<SquaredEuclidean<f32>>()
+                    .execute()
+                    .distance
+                    <= r2
+            })
+            .collect())
+    }
+
+    /// Whether any cloud point lies strictly inside one of the boxes at `cloud_from_grasp`.
+    fn boxes_hit_cloud(&self, cloud_from_grasp: &Pose, boxes: &[GripperBox]) -> bool {
+        let grasp_from_cloud = cloud_from_grasp.inverse();
+        // Boxes are axis-aligned in the grasp frame, so each is a centre and half extents.
+        let b: Vec<(Vector3<f64>, [f64; 3])> = boxes
+            .iter()
+            .map(|b| (b.grasp_from_box.translation.vector, b.half_extents_m))
+            .collect();
+        let reach = boxes
+            .iter()
+            .flat_map(|b| b.corners_grasp())
+            .map(|c| c.coords.norm())
+            .fold(0.0f64, f64::max);
+        let reach2 = reach * reach;
+        self.points.iter().any(|p| {
+            let q = grasp_from_cloud * p64(p);
+            if q.coords.norm_squared() > reach2 {
+                return false;
+            }
+            b.iter().any(|(c, h)| {
+                let d = q.coords - c;
+                d.x.abs() < h[0] && d.y.abs() < h[1] && d.z.abs() < h[2]
+            })
+        })
+    }
+
+    /// Samples candidates in the region (`None`: the whole cloud). `world_from_cloud`: the
+    /// table is the plane world z = 0 and the gripper must stay above it. Deterministic for
+    /// the state of `rng`.
+    pub fn detect(
+        &self,
+        region: Option<&[bool]>,
+        gripper: &GripperConfig,
+        params: &DetectParams,
+        world_from_cloud: Option<&Pose>,
+        rng: &mut Rng,
+    ) -> Result<Detection, DetectError> {
+        params.validate()?;
+        gripper.validate()?;
+        let eligible = self.eligible(region, params.region_radius_m)?;
+        let seeds: Vec<usize> = (0..self.points.len()).filter(|&i| eligible[i]).collect();
+        let mut out = Detection {
+            candidates: Vec::new(),
+            trials: 0,
+            cap_reached: false,
+            seed_points: seeds.len(),
+            rejected: Rejections::default(),
+        };
+        if seeds.is_empty() {
+            return Ok(out);
+        }
+        let max_open = gripper.max_opening_m;
+        let cone_cos = 1.0 / (1.0 + params.friction * params.friction).sqrt();
+        let lr2 = params.line_radius_m * params.line_radius_m;
+        let n_angles = params.approach_angles as usize;
+        let target = params.max_candidates as usize;
+        let rej = &mut out.rejected;
+        while out.trials < params.max_trials && out.candidates.len() < target {
+            out.trials += 1;
+            let ia = seeds[rng.below(seeds.len() as u64) as usize];
+            let a = p64(&self.points[ia]);
+            let n_a = self.normals[ia];
+            // Axis uniformly inside the cone around the inward normal (as grasp_sample does).
+            let inward = -n_a;
+            let t1 = perpendicular(&inward);
+            let t2 = inward.cross(&t1);
+            let cos_t = rng.range(cone_cos, 1.0);
+            let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+            let phi = rng.range(0.0, std::f64::consts::TAU);
+            let axis = inward * cos_t + (t1 * phi.cos() + t2 * phi.sin()) * sin_t;
+            // The far jaw closes from the full opening: the first surface it meets is the
+            // on-line point farthest along the axis within the opening.
+            let mut far: Option<(usize, f64)> = None;
+            for (j, q) in self.points.iter().enumerate() {
+                if j == ia {
+                    continue;
+                }
+                let d = p64(q) - a;
+                let t = d.dot(&axis);
+                if t < params.min_width_m || t > max_open {
+                    continue;
+                }
+                if (d - axis * t).norm_squared() > lr2 {
+                    continue;
+                }
+                if far.is_none_or(|(_, bt)| t > bt) {
+                    far = Some((j, t));
+                }
+            }
+            let Some((ib, _)) = far else {
+                rej.no_far_contact += 1;
+                continue;
+            };
+            if !eligible[ib] {
+                rej.far_outside_region += 1;
+                continue;
+            }
+            let b = p64(&self.points[ib]);
+            let width = (b - a).norm();
+            if width > max_open || width < params.min_width_m {
+                rej.too_wide += 1;
+                continue;
+            }
+            let v = (b - a) / width;
+            let n_b = self.normals[ib];
+            // Unsigned: a PCA normal seen at a grazing angle (where a single view shows both
+            // sides of a part) has an unreliable sign.
+            if n_b.dot(&v).abs() < cone_cos {
+                rej.outside_cone += 1;
+                continue;
+            }
+            let open = (width + 2.0 * params.pregrasp_clearance_m).min(max_open);
+            let centre = Point3::from((a.coords + b.coords) * 0.5);
+            let towards = match &self.viewpoints {
+                Viewpoints::One(eye) => centre - eye,
+                Viewpoints::PerPoint(eyes) => centre - eyes[ia],
+                Viewpoints::None => self.centroid - centre,
+            };
+            let mut x0 = towards - v * towards.dot(&v);
+            if x0.norm() < 1e-9 {
+                x0 = perpendicular(&v);
+            }
+            let x0 = x0.normalize();
+            let z0 = x0.cross(&v);
+            let boxes = gripper
+                .boxes(open)
+                .map(|bx| bx.swept_back(params.approach_distance_m));
+            let start = rng.below(n_angles as u64) as usize;
+            let mut kept = false;
+            for k in 0..n_angles {
+                let angle =
+                    ((start + k) % n_angles) as f64 * std::f64::consts::TAU / n_angles as f64;
+                let x = x0 * angle.cos() + z0 * angle.sin();
+                let z = x.cross(&v);
+                let cloud_from_grasp = Pose::from_parts(
+                    Translation3::from(centre.coords),
+                    rotation_from_axes(x, v, z),
+                );
+                if self.boxes_hit_cloud(&cloud_from_grasp, &boxes) {
+                    rej.approach_collides += 1;
+                    continue;
+                }
+                if let Some(w) = world_from_cloud {
+                    let world_from_grasp = w * cloud_from_grasp;
+                    let above = boxes.iter().all(|bx| {
+                        bx.corners_grasp()
+                            .iter()
+                            .all(|c| (world_from_grasp * c).z >= params.table_clearance_m)
+                    });
+                    if !above {
+                        rej.approach_below_table += 1;
+                        continue;
+                    }
+                }
+                out.candidates.push(Candidate {
+                    cloud_from_grasp,
+                    width_m: width,
+                    open_width_m: open,
+                    contact_a: ia,
+                    contact_b: ib,
+                    contact_a_m: [a.x, a.y, a.z],
+                    contact_b_m: [b.x, b.y, b.z],
+                    normal_a: [n_a.x, n_a.y, n_a.z],
+                    normal_b: [n_b.x, n_b.y, n_b.z],
+                    approach_angle_rad: angle,
+                    trial: out.trials,
+                });
+                kept = true;
+                break;
+            }
+            if !kept {
+                rej.no_free_approach += 1;
+            }
+        }
+        out.cap_reached = out.candidates.len() < target;
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A closed 4 cm cube's surface on a 2 mm grid, centred on the origin (no duplicates at
+    /// the edges).
+    fn cube_cloud() -> Vec<[f32; 3]> {
+        let n = 20;
+        let h = 0.02f32;
+        let s = 2.0 * h / n as f32;
+        let mut pts = Vec::new();
+        for i in 0..=n {
+            for j in 0..=n {
+                for k in 0..=n {
+                    let on_face = [i, j, k].iter().any(|&c| c == 0 || c == n);
+                    if on_face {
+                        pts.push([-h + i as f32 * s, -h + j as f32 * s, -h + k as f32 * s]);
+                    }
+                }
+            }
+        }
+        pts
+    }
+
+    fn run(region: Option<&[bool]>, params: &DetectParams, seed: u64) -> Detection {
+        let pts = cube_cloud();
+        let scene = CloudScene::new(&pts, params, None).unwrap();
+        scene
+            .detect(
+                region,
+                &GripperConfig::default(),
+                params,
+                None,
+                &mut Rng::from_u64(seed),
+            )
+            .unwrap()
+    }
+
+    #[test]
+    fn contacts_lie_in_the_grounded_half_of_a_box() {
+        let pts = cube_cloud();
+        let region: Vec<bool> = pts.iter().map(|p| p[0] < 0.0).collect();
+        let params = DetectParams {
+            max_candidates: 40,
+            max_trials: 400,
+            ..DetectParams::default()
+        };
+        let d = run(Some(&region), &params, 3);
+        assert!(d.candidates.len() >= 10, "{:?}", d.rejected);
+        assert_eq!(d.seed_points, pts.iter().filter(|p| p[0] < 0.0025).count());
+        for c in &d.candidates {
+            // Region points have x < 0; the nearest-neighbour radius (5 mm) admits points up
+            // to the next grid column at x = 0.002 (no grid point lies in (0.002, 0.005]).
+            for (i, p) in [(c.contact_a, c.contact_a_m), (c.contact_b, c.contact_b_m)] {
+                assert!(p[0] <= 0.0021, "contact {i} at {p:?} is outside the region");
+            }
+            assert!(c.width_m <= GripperConfig::default().max_opening_m);
+            // The grasp origin is the contacts' midpoint and y runs from a to b.
+            let y = c.closing_axis();
+            let ab = Vector3::from(c.contact_b_m) - Vector3::from(c.contact_a_m);
+            assert!((ab.normalize() - y).norm() < 1e-9);
+        }
+        // Global sampling on the same cube reaches the other half too.
+        let g = run(None, &params, 3);
+        assert!(
+            g.candidates
+                .iter()
+                .any(|c| c.contact_a_m[0] > 0.005 && c.contact_b_m[0] > 0.005)
+        );
+        // Deterministic for the seed.
+        assert_eq!(run(Some(&region), &params, 3), d);
+    }
+
+    #[test]
+    fn sampling_stops_at_20_candidates_or_150_trials() {
+        let params = DetectParams::default();
+        let d = run(None, &params, 5);
+        assert_eq!(d.candidates.len(), 20);
+        assert!(!d.cap_reached);
+        assert!(d.trials < 150, "{}", d.trials);
+        // The last candidate came from the last trial: sampling stopped at once.
+        assert_eq!(d.candidates.last().map(|c| c.trial), Some(d.trials));
+        // A region of one corner point: every far contact leaves it, the cap ends sampling.
+        let pts = cube_cloud();
+        let mut corner = vec![false; pts.len()];
+        corner[0] = true;
+        let tight = DetectParams {
+            region_radius_m: 0.001,
+            ..DetectParams::default()
+        };
+        let d = run(Some(&corner), &tight, 5);
+        assert_eq!(
+            (d.trials, d.candidates.len(), d.cap_reached),
+            (150, 0, true)
+        );
+        assert_eq!(d.seed_points, 1);
+        // An empty region runs no trial.
+        let none = vec![false; pts.len()];
+        let d = run(Some(&none), &params, 5);
+        assert_eq!((d.trials, d.seed_points, d.candidates.len()), (0, 0, 0));
+    }
+
+    #[test]
+    fn no_cloud_point_inside_the_gripper_and_the_table_is_respected() {
+        let pts = cube_cloud();
+        let params = DetectParams::default();
+        let scene = CloudScene::new(&pts, &params, None).unwrap();
+        let gripper = GripperConfig::default();
+        let d = scene
+            .detect(None, &gripper, &params, None, &mut Rng::from_u64(9))
+            .unwrap();
+        assert!(!d.candidates.is_empty());
+        for c in &d.candidates {
+            let boxes = gripper.boxes(c.open_width_m);
+            assert!(!scene.boxes_hit_cloud(&c.cloud_from_grasp, &boxes));
+        }
+        // A jaw closed to 1 cm around a 4 cm cube holds cube points inside its fingers.
+        let c = &d.candidates[0];
+        assert!(scene.boxes_hit_cloud(&c.cloud_from_grasp, &gripper.boxes(0.01)));
+        // The cube 1 m under the table: no gripper fits above it.
+        let below = Pose::translation(0.0, 0.0, -1.0);
+        let t = scene
+            .detect(None, &gripper, &params, Some(&below), &mut Rng::from_u64(9))
+            .unwrap();
+        assert!(t.candidates.is_empty());
+        assert!(t.rejected.approach_below_table > 0);
+    }
+
+    #[test]
+    fn a_cloud_merged_from_two_views_gets_normals_facing_each_sensor() {
+        let pts = cube_cloud();
+        // Points of the +x half seen from +x, the rest from -x: the x = 0.02 face's normals
+        // face +x and the x = -0.02 face's face -x, as with the centroid rule.
+        let eyes: Vec<[f64; 3]> = pts
+            .iter()
+            .map(|p| {
+                if p[0] > 0.0 {
+                    [1.0, 0.0, 0.0]
+                } else {
+                    [-1.0, 0.0, 0.0]
+                }
+            })
+            .collect();
+        let params = DetectParams::default();
+        let scene = CloudScene::multi_view(&pts, &params, &eyes).unwrap();
+        let central = |p: &[f32; 3]| p[1].abs() < 0.015 && p[2].abs() < 0.015;
+        for (p, n) in pts.iter().zip(scene.normals()) {
+            if central(p) && (p[0].abs() - 0.02).abs() < 1e-6 {
+                assert!((n.x - p[0].signum() as f64).abs() < 1e-6, "{p:?} {n:?}");
+            }
+        }
+        let d = scene
+            .detect(
+                None,
+                &GripperConfig::default(),
+                &params,
+                None,
+                &mut Rng::from_u64(2),
+            )
+            .unwrap();
+        assert!(!d.candidates.is_empty());
+        assert!(matches!(
+            CloudScene::multi_view(&pts, &params, &eyes[1..]),
+            Err(DetectError::ViewpointLength { .. })
+        ));
+    }
+
+    #[test]
+    fn bad_inputs_are_named() {
+        let params = DetectParams::default();
+        let few = [[0.0f32; 3]; 5];
+        assert!(matches!(
+            CloudScene::new(&few, &params, None),
+            Err(DetectError::TooFewPoints { .. })
+        ));
+        let pts = cube_cloud();
+        let scene = CloudScene::new(&pts, &params, None).unwrap();
+        let short = vec![true; 3];
+        let e = scene
+            .detect(
+                Some(&short),
+                &GripperConfig::default(),
+                &params,
+                None,
+                &mut Rng::from_u64(1),
+            )
+            .unwrap_err();
+        assert!(e.to_string().contains("region mask has 3 entries"), "{e}");
+    }
+}

@@ -1,0 +1,52 @@
+//! Part-aware 6-DoF grasp detection on an observed point cloud (the paper's LangPartGPD
+//! detection module) and the arithmetic of its simulation benchmark (Table IV).
+//!
+//! Pure domain code: a cloud (metres, any frame; the dataset's clouds are in the object
+//! frame), an optional region mask from a grounding model and a gripper in, grasp candidates
+//! out. Normals come from PCA over k nearest neighbours (kiddo k-d tree); each sampling trial
+//! draws a seed point of the region, a closing axis within the friction cone around its
+//! inward normal, finds the opposite surface point on that line among the cloud's points,
+//! and keeps the grasp when the jaw fits, the far contact is in the region too, no cloud point
+//! lies inside the gripper's finger and palm boxes (swept along the final approach), and the
+//! gripper stays above the table. Sampling stops at `max_trials` (150) or `max_candidates`
+//! (20), the paper's rule. A scorer ([`GraspScorer`]) ranks candidates; selection is the
+//! highest score or a random candidate.
+
+mod detect;
+mod metrics;
+mod normals;
+mod params;
+mod select;
+
+pub use detect::{Candidate, CloudScene, Detection, Rejections, STAGE};
+pub use metrics::{ConfigMetrics, InstructionOutcome, finger_part, relative_increase, summarize};
+pub use normals::estimate_normals;
+pub use params::DetectParams;
+pub use select::{
+    Configuration, GraspScorer, QualityScorer, RegionGrounder, SamplingArea, Selection,
+    paper_configurations, select,
+};
+
+/// Why detection cannot run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DetectError {
+    #[error("grasp_detect.{field} {problem}")]
+    Param {
+        field: &'static str,
+        problem: String,
+    },
+    #[error("gripper: {0}")]
+    Gripper(#[from] langshape_geometry::gripper::GripperError),
+    #[error(
+        "the cloud has {points} points; detection needs at least {needed} (k nearest neighbours + 1 for the normals)"
+    )]
+    TooFewPoints { points: usize, needed: usize },
+    #[error("the cloud has a non-finite point at index {index}")]
+    NonFinite { index: usize },
+    #[error("the region mask has {mask} entries but the cloud has {points} points")]
+    RegionLength { mask: usize, points: usize },
+    #[error("{viewpoints} viewpoints for a merged cloud of {points} points (one per point)")]
+    ViewpointLength { viewpoints: usize, points: usize },
+    #[error("k-d tree over the cloud: {0}")]
+    KdTree(String),
+}

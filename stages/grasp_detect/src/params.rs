@@ -1,0 +1,144 @@
+//! Detection parameters (manifest-style, every field defaulted), with validation naming the
+//! offending field.
+
+use serde::{Deserialize, Serialize};
+
+use crate::DetectError;
+
+/// How candidates are sampled on an observed cloud.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectParams {
+    /// Sampling trials at most (the paper: 150).
+    pub max_trials: u32,
+    /// Sampling stops once this many good candidates are found (the paper: 20).
+    pub max_candidates: u32,
+    /// Neighbours of the PCA normal estimate (the point itself included).
+    pub normal_neighbours: u32,
+    /// Friction coefficient of the sampling cone: the closing axis is drawn within atan(mu)
+    /// of the seed's inward normal and must lie within the far contact's cone too. 0.6, the
+    /// MuJoCo trial's friction, as in `grasp_sample.sampling_friction`.
+    pub friction: f64,
+    /// A cloud point this close to the closing line counts as lying on it (about the
+    /// partial views' point spacing: 4,096 points on a tabletop object's visible side).
+    pub line_radius_m: f64,
+    /// Contacts closer than this are rejected: a "pair" of neighbours on one surface.
+    pub min_width_m: f64,
+    /// Extra jaw opening on each side of the contacts during the approach (clamped by the
+    /// gripper's maximum opening), as in `grasp_sample.pregrasp_clearance_m`.
+    pub pregrasp_clearance_m: f64,
+    /// Approach directions tried around the closing axis per trial, evenly spaced from a
+    /// random start; the first collision-free one is kept.
+    pub approach_angles: u32,
+    /// Length of the final straight approach along +x whose swept boxes must be free too.
+    pub approach_distance_m: f64,
+    /// A seed or contact point belongs to the grounded region when its nearest region point
+    /// is at most this far (the paper's nearest-neighbour constraint).
+    pub region_radius_m: f64,
+    /// With a table plane (`world_from_cloud`), every gripper corner must stay this far above
+    /// world z = 0.
+    pub table_clearance_m: f64,
+}
+
+impl Default for DetectParams {
+    fn default() -> Self {
+        Self {
+            max_trials: 150,
+            max_candidates: 20,
+            normal_neighbours: 16,
+            friction: 0.6,
+            line_radius_m: 0.003,
+            min_width_m: 0.003,
+            pregrasp_clearance_m: 0.01,
+            approach_angles: 8,
+            approach_distance_m: 0.05,
+            region_radius_m: 0.005,
+            table_clearance_m: 0.0,
+        }
+    }
+}
+
+impl DetectParams {
+    /// Checks ranges, naming the first bad field.
+    pub fn validate(&self) -> Result<(), DetectError> {
+        let bad = |field: &'static str, problem: String| Err(DetectError::Param { field, problem });
+        if self.max_trials == 0 || self.max_trials > 1_000_000 {
+            return bad(
+                "max_trials",
+                format!("must be in 1..=1000000, got {}", self.max_trials),
+            );
+        }
+        if self.max_candidates == 0 || self.max_candidates > self.max_trials {
+            return bad(
+                "max_candidates",
+                format!(
+                    "must be in 1..=max_trials ({}), got {}",
+                    self.max_trials, self.max_candidates
+                ),
+            );
+        }
+        if !(3..=256).contains(&self.normal_neighbours) {
+            return bad(
+                "normal_neighbours",
+                format!("must be in 3..=256, got {}", self.normal_neighbours),
+            );
+        }
+        if !(self.friction.is_finite() && self.friction > 0.0 && self.friction <= 100.0) {
+            return bad(
+                "friction",
+                format!("must be in (0, 100], got {}", self.friction),
+            );
+        }
+        if !(1..=360).contains(&self.approach_angles) {
+            return bad(
+                "approach_angles",
+                format!("must be in 1..=360, got {}", self.approach_angles),
+            );
+        }
+        for (field, v) in [
+            ("line_radius_m", self.line_radius_m),
+            ("region_radius_m", self.region_radius_m),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 1.0) {
+                return bad(field, format!("must be a length in (0, 1] metres, got {v}"));
+            }
+        }
+        for (field, v) in [
+            ("min_width_m", self.min_width_m),
+            ("pregrasp_clearance_m", self.pregrasp_clearance_m),
+            ("approach_distance_m", self.approach_distance_m),
+            ("table_clearance_m", self.table_clearance_m),
+        ] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return bad(field, format!("must be a length in [0, 1] metres, got {v}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_papers_stopping_rule_and_bad_fields_are_named() {
+        let p = DetectParams::default();
+        p.validate().unwrap();
+        assert_eq!((p.max_trials, p.max_candidates), (150, 20));
+        let e = DetectParams {
+            max_candidates: 151,
+            ..DetectParams::default()
+        }
+        .validate()
+        .unwrap_err();
+        assert!(e.to_string().contains("grasp_detect.max_candidates"), "{e}");
+        let e = DetectParams {
+            line_radius_m: 0.0,
+            ..DetectParams::default()
+        }
+        .validate()
+        .unwrap_err();
+        assert!(e.to_string().contains("line_radius_m"), "{e}");
+    }
+}
