@@ -8,6 +8,7 @@
 //! [`TrialScene::run_trial`]; each trial resets the state, so results do not depend on the
 //! thread count.
 
+pub mod contact_parts;
 pub mod decompose;
 pub mod error;
 pub mod params;
@@ -15,11 +16,12 @@ pub mod scene;
 pub mod trial;
 pub mod user_gripper;
 
+pub use contact_parts::PartLookup;
 pub use decompose::{ConvexPiece, Decomposition, decompose};
 pub use error::LabelError;
 pub use params::{LabelParams, TrialParams, VhacdParams};
 pub use scene::TrialScene;
-pub use trial::{FailureReason, TrialOutcome};
+pub use trial::{FailureReason, FingerContacts, TrialOutcome};
 pub use user_gripper::UserGripper;
 
 #[cfg(test)]

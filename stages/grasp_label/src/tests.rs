@@ -51,6 +51,41 @@ fn centred_grasp_lifts_a_box() {
 }
 
 #[test]
+fn recorded_contacts_name_the_part_each_finger_holds() {
+    // A 5 cm cube whose -x half of the faces is part 1 and +x half part 2 (by face centroid).
+    let mesh = cube(0.025);
+    let labels: Vec<u8> = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            let x: f32 = t.iter().map(|&v| mesh.vertices[v as usize][0]).sum();
+            if x < -1e-6 { 1 } else { 2 }
+        })
+        .collect();
+    let scene = box_scene();
+    let mut data = scene.make_data().unwrap();
+    // Closing along +x: the left (-y) finger presses the x = -0.025 face.
+    let pose = top_down([0.0, 0.0, 0.0]);
+    let (out, contacts) = scene.run_trial_with_contacts(&mut data, &pose, 0.07);
+    assert_eq!(out, scene.run_trial(&mut data, &pose, 0.07));
+    assert!(out.success, "{out:?}");
+    for (k, side) in [(0usize, -1.0f64), (1, 1.0)] {
+        assert!(!contacts.points_m[k].is_empty(), "finger {k}: {contacts:?}");
+        for p in &contacts.points_m[k] {
+            assert!((p[0] - side * 0.025).abs() < 0.003, "finger {k}: {p:?}");
+        }
+    }
+    let lookup = crate::PartLookup::new(&mesh, &labels).unwrap();
+    let [left, right] = lookup.finger_labels(&contacts);
+    assert!(left.iter().all(|&l| l == 1), "{left:?}");
+    assert!(right.iter().all(|&l| l == 2), "{right:?}");
+    // A grasp beside the box closes on nothing: no contact to record.
+    let (_, none) = scene.run_trial_with_contacts(&mut data, &top_down([0.0, 0.0, 0.08]), 0.07);
+    assert!(none.points_m.iter().all(Vec::is_empty), "{none:?}");
+    assert!(crate::PartLookup::new(&mesh, &labels[1..]).is_err());
+}
+
+#[test]
 fn grasp_beside_the_box_misses() {
     let scene = box_scene();
     let mut data = scene.make_data().unwrap();

@@ -55,6 +55,14 @@ pub struct TrialOutcome {
     pub steps: u32,
 }
 
+/// Contact points of each finger with the object (left = -y finger, right = +y), metres in
+/// the object's body frame, which is the mesh frame the scene was built in (the object body
+/// starts at the origin unrotated; points are mapped back through its current pose).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FingerContacts {
+    pub points_m: [Vec<[f64; 3]>; 2],
+}
+
 /// Up in the object frame (gravity points the other way).
 const UP: Vector3<f64> = Vector3::new(0.0, 1.0, 0.0);
 /// Finger speed below which the fingers count as settled on the object.
@@ -214,6 +222,36 @@ impl TrialScene {
         palm.inverse_transform_point(&Point3::new(p[0], p[1], p[2]))
     }
 
+    /// Where each finger touches the object now, in the object's body frame.
+    fn finger_contact_points(&self, d: &Data<'_>) -> FingerContacts {
+        let ids = &self.ids;
+        let body_of = self.model.geom_bodyid();
+        let object_from_sim = self.body_pose(d, ids.object_body).inverse();
+        let mut out = FingerContacts::default();
+        for c in d.contact() {
+            let (g1, g2) = (c.geom1 as usize, c.geom2 as usize);
+            let other = match (
+                ids.object_geoms.contains(&g1),
+                ids.object_geoms.contains(&g2),
+            ) {
+                (true, false) => g2,
+                (false, true) => g1,
+                _ => continue,
+            };
+            let finger = body_of
+                .get(other)
+                .and_then(|&b| ids.finger_of_body.get(b as usize));
+            let k = match finger {
+                Some(1) => 0,
+                Some(2) => 1,
+                _ => continue,
+            };
+            let p = object_from_sim * Point3::new(c.pos[0], c.pos[1], c.pos[2]);
+            out.points_m[k].push([p.x, p.y, p.z]);
+        }
+        out
+    }
+
     /// Runs one trial of the grasp `object_from_grasp` whose jaws approach `open_width_m`
     /// apart. `data` is any `MjData` of this scene's model; it is reset first.
     pub fn run_trial(
@@ -221,6 +259,32 @@ impl TrialScene {
         data: &mut Data<'_>,
         object_from_grasp: &Pose,
         open_width_m: f64,
+    ) -> TrialOutcome {
+        self.run_trial_with_contacts(data, object_from_grasp, open_width_m)
+            .0
+    }
+
+    /// [`Self::run_trial`], also returning where each finger touched the object when the
+    /// fingers stopped closing (empty when the trial ended before closing), for judging
+    /// which part a grasp holds (part-specific success). Recording only reads the state, so
+    /// the outcome is the same as `run_trial`'s.
+    pub fn run_trial_with_contacts(
+        &self,
+        data: &mut Data<'_>,
+        object_from_grasp: &Pose,
+        open_width_m: f64,
+    ) -> (TrialOutcome, FingerContacts) {
+        let mut contacts = FingerContacts::default();
+        let out = self.trial(data, object_from_grasp, open_width_m, &mut contacts);
+        (out, contacts)
+    }
+
+    fn trial(
+        &self,
+        data: &mut Data<'_>,
+        object_from_grasp: &Pose,
+        open_width_m: f64,
+        contacts: &mut FingerContacts,
     ) -> TrialOutcome {
         let t = &self.params.trial;
         let ids = &self.ids;
@@ -330,6 +394,7 @@ impl TrialScene {
             }
         }
         out.closing_width_m = self.closing_width_m(data);
+        *contacts = self.finger_contact_points(data);
         let (touch, _) = self.contacts(data);
         out.finger_contacts = touch.iter().filter(|&&b| b).count() as u8;
         if !(touch[0] && touch[1]) {
