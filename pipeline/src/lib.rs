@@ -30,6 +30,7 @@ pub mod card_columns;
 pub mod catalog;
 pub mod commands;
 pub mod engine;
+pub mod grasp_bench;
 pub mod grounding;
 pub mod manifest;
 pub mod preview;

@@ -257,6 +257,78 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Detect a grasp on one cloud row of a `clouds` Parquet file: ground the query's region,
+    /// sample antipodal candidates on the observed cloud (150 trials or 20 candidates), score
+    /// and select one, print its pose (cloud frame), width and score.
+    ///
+    /// Without --grounding the region is an ORACLE (the row's ground-truth labels of the part
+    /// the query names); without --query the whole cloud (global sampling); without --scorer
+    /// a random candidate (Random-grasp); `--scorer quality` ranks by antipodal quality.
+    ///
+    /// Example:  langshape grasp --cloud build/tiny/clouds/shard-00000-of-00004.parquet --row 5 --query "grasp the mug by its handle"
+    #[command(verbatim_doc_comment)]
+    Grasp {
+        #[arg(long)]
+        cloud: PathBuf,
+        /// Row of the file (0-based; a build's object has 13 rows: 0 full, 1-12 partial).
+        #[arg(long, default_value_t = 0)]
+        row: usize,
+        #[arg(long)]
+        query: Option<String>,
+        /// A grounding checkpoint folder (train-grounding); default: the ORACLE region.
+        #[arg(long)]
+        grounding: Option<PathBuf>,
+        /// A grasp scorer checkpoint folder, or `quality`; default: random selection.
+        #[arg(long)]
+        scorer: Option<PathBuf>,
+        /// Also draw the cloud and the chosen grasp into this PNG.
+        #[arg(long)]
+        preview: Option<PathBuf>,
+        #[arg(long, default_value_t = 2026)]
+        seed: u64,
+        /// Also write the result as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// The paper's simulation benchmark (Table IV) on a finished build: for each instruction
+    /// of the split, part grounding vs global sampling x highest-score vs random selection (x
+    /// one_best_part), the chosen grasp executed with the MuJoCo trial; part-agnostic and
+    /// part-specific success, relative increase, trial cost, beside the paper's figures.
+    ///
+    /// Example:  langshape benchmark-grasping build/medium --split-mode part_wise --json bench.json
+    #[command(verbatim_doc_comment)]
+    BenchmarkGrasping {
+        /// A finished build folder (with dataset.json).
+        dir: PathBuf,
+        /// part_wise or object_wise.
+        #[arg(long, default_value = "part_wise")]
+        split_mode: String,
+        /// train, val or test.
+        #[arg(long, default_value = "test")]
+        split: String,
+        /// Language mode of the rows without one_best_part.
+        #[arg(long, default_value = "part_object_fragment")]
+        mode: String,
+        /// At most this many instructions per set (mode / one_best_part), seeded order.
+        #[arg(long)]
+        max_instructions: Option<usize>,
+        /// partial (one camera view), placement (the views of one placement merged) or full
+        /// (the full 10,000-point cloud).
+        #[arg(long, default_value = "partial")]
+        observation: String,
+        /// A grounding checkpoint folder; default: the ORACLE region.
+        #[arg(long)]
+        grounding: Option<PathBuf>,
+        /// A grasp scorer checkpoint folder, or `quality` (the default until one is wired).
+        #[arg(long)]
+        scorer: Option<PathBuf>,
+        /// Default: the build's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Also write the table and every instruction's outcome as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Without MANIFEST: time the per-object stages on procedural objects, one core. With
     /// MANIFEST (e.g. manifests/bench.toml): build it end to end in a temporary folder at
     /// each --threads count and at 2x the objects, and print per stage objects per minute,
@@ -638,6 +710,69 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             print_metrics(&r);
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&r)? + "\n")?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Grasp {
+            cloud,
+            row,
+            query,
+            grounding,
+            scorer,
+            preview,
+            seed,
+            json,
+        } => {
+            let r = langshape::grasp_bench::grasp(&langshape::grasp_bench::GraspRequest {
+                cloud,
+                row,
+                query,
+                grounding,
+                scorer,
+                preview: preview.clone(),
+                seed,
+            })?;
+            langshape::grasp_bench::print_grasp(&r);
+            if let (Some(p), Some(_)) = (&preview, &r.best) {
+                langshape::outln!("preview: {}", p.display());
+            }
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&r)? + "\n")
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
+            Ok(if r.best.is_some() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            })
+        }
+        Command::BenchmarkGrasping {
+            dir,
+            split_mode,
+            split,
+            mode,
+            max_instructions,
+            observation,
+            grounding,
+            scorer,
+            seed,
+            json,
+        } => {
+            let r = langshape::grasp_bench::benchmark(&langshape::grasp_bench::BenchOptions {
+                dir,
+                split_mode: split_mode.parse()?,
+                split,
+                mode,
+                max_instructions,
+                observation: observation.parse()?,
+                grounding,
+                scorer,
+                seed,
+            })?;
+            langshape::grasp_bench::print_table(&r);
+            if let Some(path) = json {
+                langshape::grasp_bench::write_json(&r, &path)?;
+                langshape::outln!("written: {}", path.display());
             }
             Ok(ExitCode::SUCCESS)
         }

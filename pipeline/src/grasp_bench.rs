@@ -1,0 +1,1259 @@
+//! Part-aware grasp detection on a build's clouds (`langshape grasp`) and the paper's
+//! simulation benchmark (`langshape benchmark-grasping`, Table IV): ground the instructed
+//! region, sample candidates on the observed cloud (`langshape-grasp-detect`), score and
+//! select one, execute it with the dataset's own MuJoCo close-lift-shake trial
+//! (`langshape-grasp-label`) and judge part-agnostic and part-specific success.
+//!
+//! Two seams take the learned models when they are merged: [`load_grounder`] (the 3D part
+//! language grounding model of `langshape-grounding`) and [`load_scorer`] (the PointNetGPD-
+//! style scorer). Until then the region is an ORACLE (the cloud's ground-truth labels of the
+//! instructed part) and "highest-score" ranks by the analytic antipodal quality, and every
+//! report says so.
+//!
+//! Frames: clouds are stored in the object frame, so candidates are object-frame grasps and
+//! run unchanged in the labelling scene (object frame, gravity along -y, the same protocol
+//! and cached convex decomposition as the `grasp_labels` table). A partial view's table
+//! (world z = 0 of its `world_from_object`) rejects candidates whose gripper would pass
+//! under it; the trial itself has no table, as in the labels.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use langshape_geometry::gripper::GripperConfig;
+use langshape_geometry::{Pose, Rng, SeedKey, Similarity, pose_from_row_major};
+use langshape_grasp_detect::{
+    Candidate, CloudScene, ConfigMetrics, Configuration, DetectParams, GraspScorer,
+    InstructionOutcome, QualityScorer, STAGE, SamplingArea, Selection, finger_part,
+    paper_configurations, relative_increase, select, summarize,
+};
+use langshape_grasp_label::{LabelParams, PartLookup, TrialScene};
+use langshape_schema::{CloudKind, CloudRecord, category_by_name};
+use rayon::prelude::*;
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+
+use crate::engine::BuildDir;
+use crate::engine::executor::read_manifest_copy;
+use crate::grounding::SplitMode;
+use crate::writer::read_parquet;
+
+/// A view shows the instructed part when at least this many of its points carry its label;
+/// views that show it are preferred (the paper grounds parts that the camera sees).
+const MIN_VISIBLE_POINTS: usize = 32;
+
+/// A candidate scorer as the CLI uses it: one score per candidate, higher is better.
+pub type ScoreFn = dyn Fn(&[[f32; 3]], &[Candidate]) -> Result<Vec<f32>> + Send + Sync;
+
+/// The scorer of "highest-score" selection and its name in reports.
+pub struct Scoring {
+    pub name: String,
+    pub score: Box<ScoreFn>,
+}
+
+/// Wraps any [`GraspScorer`] (the learned scorer implements it at merge).
+pub fn scoring_from<S: GraspScorer + Send + Sync + 'static>(s: S) -> Scoring {
+    let name = s.name().to_string();
+    Scoring {
+        name,
+        score: Box::new(move |cloud, grasps| s.score(cloud, grasps).map_err(anyhow::Error::from)),
+    }
+}
+
+/// The analytic stand-in for the learned scorer.
+pub fn quality_scoring() -> Scoring {
+    let mut s = scoring_from(QualityScorer);
+    s.name =
+        "quality (analytic antipodal score: the learned PointNetGPD scorer is not wired in yet)"
+            .into();
+    s
+}
+
+/// `--scorer DIR`: the learned PointNetGPD-style scorer's checkpoint folder, or `quality`
+/// for the analytic score.
+///
+/// INTEGRATION (issue 11, branch g-scorer): load the checkpoint here and return
+/// `scoring_from(adapter)`, where the adapter implements [`GraspScorer`] by calling
+/// `Scorer::score(cloud_points_m, grasps, seed)` with the candidates' `cloud_from_grasp` /
+/// `width_m` (both in the cloud frame).
+pub fn load_scorer(dir: &Path) -> Result<Scoring> {
+    if dir.as_os_str() == "quality" {
+        return Ok(quality_scoring());
+    }
+    bail!(
+        "--scorer {}: the learned grasp scorer is not wired into langshape yet (issue 11); \
+         use `--scorer quality` for the analytic antipodal score, or leave --scorer out",
+        dir.display()
+    )
+}
+
+/// A region grounder as the CLI uses it: per-point membership of the sentence's region.
+pub type GroundFn = dyn Fn(&[[f32; 3]], &str) -> Result<Vec<bool>> + Send + Sync;
+
+/// Where the instructed region comes from.
+pub enum Grounding {
+    /// The cloud's ground-truth labels of the instructed part: an upper bound, not a model.
+    Oracle,
+    Model {
+        name: String,
+        ground: Box<GroundFn>,
+    },
+}
+
+impl Grounding {
+    pub fn describe(&self) -> String {
+        match self {
+            Self::Oracle => {
+                "ORACLE: the cloud's ground-truth labels of the instructed part (no grounding model)"
+                    .into()
+            }
+            Self::Model { name, .. } => name.clone(),
+        }
+    }
+}
+
+/// `--grounding DIR`: a checkpoint folder of `langshape train-grounding`.
+///
+/// INTEGRATION (issue 11): load the checkpoint with `langshape_grounding::load_checkpoint`,
+/// embed the sentence with the frozen encoder, run the model on the cloud (normalised as in
+/// training, `normalize_unit_sphere`) and return `Grounding::Model` whose `ground` thresholds
+/// the per-point logits at 0, in the cloud's point order.
+pub fn load_grounder(dir: &Path) -> Result<Grounding> {
+    bail!(
+        "--grounding {}: the grounding model's inference helper is not wired into grasp \
+         detection yet (issue 11); leave --grounding out to use the ORACLE region (the \
+         cloud's ground-truth labels of the part the query names)",
+        dir.display()
+    )
+}
+
+/// The gripper and trial parameters of the build a file lives in (`DIR/clouds/x.parquet`),
+/// else the defaults.
+fn build_settings(dir: Option<&Path>) -> (GripperConfig, LabelParams, Option<u64>) {
+    if let Some(m) = dir.and_then(|d| read_manifest_copy(&BuildDir::new(d)).ok()) {
+        return (m.gripper, m.grasp_label, Some(m.build.seed));
+    }
+    (GripperConfig::default(), LabelParams::default(), None)
+}
+
+/// A view's sensor position in the object (cloud) frame and its `world_from_object`.
+fn view_frames(cloud: &CloudRecord) -> (Option<[f64; 3]>, Option<Pose>) {
+    match (cloud.world_from_object, cloud.world_from_camera) {
+        (Some(wo), Some(wc)) => {
+            let world_from_object = pose_from_row_major(&wo);
+            let object_from_camera = world_from_object.inverse() * pose_from_row_major(&wc);
+            let t = object_from_camera.translation.vector;
+            (Some([t.x, t.y, t.z]), Some(world_from_object))
+        }
+        _ => (None, None),
+    }
+}
+
+/// A random stream per (instruction, purpose), independent of thread order.
+fn stream(seed: u64, object_id: &str, part: u8, key: &str, purpose: &str) -> Rng {
+    let mut h = Sha256::new();
+    h.update(key.as_bytes());
+    h.update([0u8]);
+    h.update(purpose.as_bytes());
+    let d = h.finalize();
+    let mut b = [0u8; 8];
+    b.copy_from_slice(&d[..8]);
+    SeedKey {
+        build_seed: seed,
+        stage: STAGE,
+        object_id,
+        part: part as i64,
+        index: u64::from_le_bytes(b),
+    }
+    .rng()
+}
+
+/// Which points the query's part covers (oracle), and the part's labels and name: the part
+/// name of the cloud's category that the query mentions as a whole word (the earliest; a
+/// lamp's two `base` labels together).
+fn oracle_region(cloud: &CloudRecord, query: &str) -> Result<(Vec<bool>, Vec<u8>, String)> {
+    let category = category_by_name(&cloud.category)
+        .with_context(|| format!("unknown category `{}` in the cloud row", cloud.category))?;
+    let q = query.to_lowercase();
+    let words: Vec<(usize, &str)> = q
+        .split(|c: char| !c.is_alphanumeric())
+        .scan(0usize, |pos, w| {
+            let at = *pos;
+            *pos += w.len() + 1;
+            Some((at, w))
+        })
+        .filter(|(_, w)| !w.is_empty())
+        .collect();
+    let mut best: Option<(usize, &str)> = None;
+    for name in category.parts {
+        if let Some((at, _)) = words.iter().find(|(_, w)| w == name)
+            && best.is_none_or(|(b, _)| *at < b)
+        {
+            best = Some((*at, name));
+        }
+    }
+    let Some((_, name)) = best else {
+        bail!(
+            "the query names no part of a {} (its parts: {}); mention one, or pass --grounding DIR \
+             for a grounding model",
+            category.name,
+            category.parts.join(", ")
+        );
+    };
+    let labels: Vec<u8> = category
+        .global_labels()
+        .filter(|&l| category.part_name(l) == Some(name))
+        .collect();
+    let mask = cloud.labels.iter().map(|l| labels.contains(l)).collect();
+    Ok((mask, labels, name.to_string()))
+}
+
+/// What `langshape grasp` was asked.
+#[derive(Debug, Clone)]
+pub struct GraspRequest {
+    pub cloud: PathBuf,
+    pub row: usize,
+    pub query: Option<String>,
+    pub grounding: Option<PathBuf>,
+    pub scorer: Option<PathBuf>,
+    pub preview: Option<PathBuf>,
+    pub seed: u64,
+}
+
+/// The chosen grasp, in the cloud frame.
+#[derive(Debug, Clone, Serialize)]
+pub struct ChosenGrasp {
+    pub cloud_from_grasp: [f64; 16],
+    pub position_m: [f64; 3],
+    pub approach: [f64; 3],
+    pub closing: [f64; 3],
+    pub width_m: f64,
+    pub open_width_m: f64,
+    pub contact_a_m: [f64; 3],
+    pub contact_b_m: [f64; 3],
+    /// `None` with random selection.
+    pub score: Option<f32>,
+}
+
+impl ChosenGrasp {
+    fn of(c: &Candidate, score: Option<f32>) -> Self {
+        let t = c.cloud_from_grasp.translation.vector;
+        let x = c.cloud_from_grasp.rotation * nalgebra::Vector3::x();
+        let y = c.closing_axis();
+        Self {
+            cloud_from_grasp: c.cloud_from_grasp_row_major(),
+            position_m: [t.x, t.y, t.z],
+            approach: [x.x, x.y, x.z],
+            closing: [y.x, y.y, y.z],
+            width_m: c.width_m,
+            open_width_m: c.open_width_m,
+            contact_a_m: c.contact_a_m,
+            contact_b_m: c.contact_b_m,
+            score,
+        }
+    }
+}
+
+/// What `langshape grasp` found.
+#[derive(Debug, Clone, Serialize)]
+pub struct GraspReport {
+    pub object_id: String,
+    pub observation: u16,
+    pub points: usize,
+    /// What the region is ("global" without a query).
+    pub region: String,
+    pub region_points: usize,
+    /// "Random-grasp" or the scorer's name.
+    pub selection: String,
+    pub trials: u32,
+    pub candidates: usize,
+    pub cap_reached: bool,
+    /// Why the other trials were turned down.
+    pub rejected: langshape_grasp_detect::Rejections,
+    pub best: Option<ChosenGrasp>,
+}
+
+/// `langshape grasp`: detection on one cloud row.
+pub fn grasp(req: &GraspRequest) -> Result<GraspReport> {
+    let batch = read_parquet(&req.cloud)?;
+    let rows = langshape_schema::tables::clouds_from_batch(&batch)
+        .with_context(|| format!("{}: not a clouds table", req.cloud.display()))?;
+    let n_rows = rows.len();
+    let cloud = rows.into_iter().nth(req.row).with_context(|| {
+        format!(
+            "{}: --row {} is out of range (the file has {n_rows} rows, 0..{})",
+            req.cloud.display(),
+            req.row,
+            n_rows.saturating_sub(1)
+        )
+    })?;
+    let build_dir = req
+        .cloud
+        .parent()
+        .and_then(Path::parent)
+        .map(Path::to_path_buf);
+    let (gripper, _, _) = build_settings(build_dir.as_deref());
+    let params = DetectParams::default();
+    let (viewpoint, world_from_object) = view_frames(&cloud);
+    let scene = CloudScene::new(&cloud.points, &params, viewpoint)
+        .with_context(|| format!("{} row {}", req.cloud.display(), req.row))?;
+    let (region, region_text, part_labels) = match (&req.query, &req.grounding) {
+        (None, _) => (
+            None,
+            "global (no --query: the whole cloud)".to_string(),
+            vec![],
+        ),
+        (Some(q), Some(dir)) => {
+            let g = load_grounder(dir)?;
+            let Grounding::Model { ground, name } = g else {
+                bail!("--grounding {}: not a grounding model", dir.display());
+            };
+            let mask = ground(&cloud.points, q)?;
+            (Some(mask), format!("grounded by {name}"), vec![])
+        }
+        (Some(q), None) => {
+            let (mask, labels, name) = oracle_region(&cloud, q)?;
+            (
+                Some(mask),
+                format!(
+                    "ORACLE: ground-truth labels of part `{name}` (label {labels:?}); not a \
+                     grounding model (pass --grounding DIR)"
+                ),
+                labels,
+            )
+        }
+    };
+    let mut rng = stream(
+        req.seed,
+        &cloud.object_id,
+        0,
+        &format!(
+            "{}#{}",
+            cloud.observation,
+            req.query.as_deref().unwrap_or("")
+        ),
+        "detect",
+    );
+    let det = scene.detect(
+        region.as_deref(),
+        &gripper,
+        &params,
+        world_from_object.as_ref(),
+        &mut rng,
+    )?;
+    let scoring = req.scorer.as_deref().map(load_scorer).transpose()?;
+    let (selection, pick, score) = match &scoring {
+        None => {
+            let i = select(det.candidates.len(), &[], Selection::Random, &mut rng);
+            (
+                "Random-grasp (random candidate, no scorer)".to_string(),
+                i,
+                None,
+            )
+        }
+        Some(s) => {
+            let scores = (s.score)(&cloud.points, &det.candidates)?;
+            let i = select(
+                det.candidates.len(),
+                &scores,
+                Selection::HighestScore,
+                &mut rng,
+            );
+            (
+                format!("highest score of {}", s.name),
+                i,
+                i.and_then(|i| scores.get(i).copied()),
+            )
+        }
+    };
+    let best = pick.map(|i| ChosenGrasp::of(&det.candidates[i], score));
+    if let (Some(path), Some(b)) = (&req.preview, pick) {
+        write_preview(
+            path,
+            &cloud,
+            &det.candidates[b],
+            &gripper,
+            req.query.as_deref(),
+            &part_labels,
+            world_from_object,
+        )?;
+    }
+    Ok(GraspReport {
+        object_id: cloud.object_id.clone(),
+        observation: cloud.observation,
+        points: cloud.points.len(),
+        region_points: region
+            .as_ref()
+            .map_or(cloud.points.len(), |m| m.iter().filter(|&&b| b).count()),
+        region: region_text,
+        selection,
+        trials: det.trials,
+        candidates: det.candidates.len(),
+        cap_reached: det.cap_reached,
+        rejected: det.rejected,
+        best,
+    })
+}
+
+fn write_preview(
+    path: &Path,
+    cloud: &CloudRecord,
+    c: &Candidate,
+    gripper: &GripperConfig,
+    query: Option<&str>,
+    part_labels: &[u8],
+    world_from_object: Option<Pose>,
+) -> Result<()> {
+    use langshape_preview::{
+        Camera, Caption, GraspGlyph, GraspTotals, LegendPart, Outcome, PinholeIntrinsics, Scene,
+        Style,
+    };
+    let category = category_by_name(&cloud.category)
+        .with_context(|| format!("unknown category `{}`", cloud.category))?;
+    let camera = match (
+        cloud.world_from_object,
+        cloud.world_from_camera,
+        cloud.intrinsics,
+    ) {
+        (Some(wo), Some(wc), Some(k)) => Camera::from_recorded(
+            &pose_from_row_major(&wo),
+            &pose_from_row_major(&wc),
+            PinholeIntrinsics {
+                width_px: k.width,
+                height_px: k.height,
+                fx_px: k.fx,
+                fy_px: k.fy,
+                cx_px: k.cx,
+                cy_px: k.cy,
+            },
+        ),
+        _ => {
+            let (mut min, mut max) = ([f64::MAX; 3], [f64::MIN; 3]);
+            for p in &cloud.points {
+                for k in 0..3 {
+                    min[k] = min[k].min(p[k] as f64);
+                    max[k] = max[k].max(p[k] as f64);
+                }
+            }
+            Camera::three_quarter(min, max)
+        }
+    };
+    let present: BTreeSet<u8> = cloud.labels.iter().copied().collect();
+    let parts = category
+        .global_labels()
+        .filter(|l| present.contains(l))
+        .map(|label| LegendPart {
+            label,
+            name: category.part_name(label).unwrap_or("?").to_string(),
+        })
+        .collect();
+    let scene = Scene {
+        title: format!("{}  {}", category.name, cloud.object_id),
+        subtitle: format!(
+            "observation {}: detected grasp, width {:.1} mm",
+            cloud.observation,
+            c.width_m * 1000.0
+        ),
+        points_object_m: &cloud.points,
+        normals_object: &cloud.normals,
+        labels: &cloud.labels,
+        camera,
+        world_from_object,
+        parts,
+        grasps: vec![GraspGlyph {
+            object_from_grasp: c.cloud_from_grasp,
+            open_width_m: c.open_width_m,
+            outcome: Outcome::Unlabelled,
+        }],
+        grasp_totals: GraspTotals {
+            unlabelled: 1,
+            ..GraspTotals::default()
+        },
+        grasp_note: "the selected candidate (not simulated)".into(),
+        gripper: gripper.clone(),
+        caption: query.map(|q| Caption {
+            heading: "query".into(),
+            text: q.to_string(),
+            part_label: part_labels.first().copied(),
+        }),
+    };
+    let png = langshape_preview::render_png(&scene, &Style::default())?;
+    crate::preview::write_png(path, &png)?;
+    Ok(())
+}
+
+/// Print the grasp report.
+pub fn print_grasp(r: &GraspReport) {
+    crate::outln!(
+        "cloud: {} observation {} ({} points)",
+        r.object_id,
+        r.observation,
+        r.points
+    );
+    crate::outln!("region: {} ({} points)", r.region, r.region_points);
+    crate::outln!(
+        "sampling: {} trials, {} candidates{}",
+        r.trials,
+        r.candidates,
+        if r.cap_reached {
+            " (trial cap reached)"
+        } else {
+            ""
+        }
+    );
+    let j = &r.rejected;
+    crate::outln!(
+        "  rejected: no far contact {}, far contact outside region {}, too wide {}, outside cone {}, no free approach {} (approaches colliding {}, below the table {})",
+        j.no_far_contact,
+        j.far_outside_region,
+        j.too_wide,
+        j.outside_cone,
+        j.no_free_approach,
+        j.approach_collides,
+        j.approach_below_table
+    );
+    crate::outln!("selection: {}", r.selection);
+    match &r.best {
+        None => crate::outln!("no grasp candidate found"),
+        Some(b) => {
+            let v = |a: &[f64; 3]| format!("[{:.4}, {:.4}, {:.4}]", a[0], a[1], a[2]);
+            crate::outln!("best grasp (cloud frame = object frame, metres):");
+            crate::outln!("  position_m {}", v(&b.position_m));
+            crate::outln!(
+                "  approach (x) {}  closing (y) {}",
+                v(&b.approach),
+                v(&b.closing)
+            );
+            crate::outln!(
+                "  width_m {:.4}  open_width_m {:.4}  score {}",
+                b.width_m,
+                b.open_width_m,
+                b.score
+                    .map_or("- (random)".to_string(), |s| format!("{s:.4}"))
+            );
+            let m: Vec<String> = b
+                .cloud_from_grasp
+                .iter()
+                .map(|x| format!("{x:.5}"))
+                .collect();
+            crate::outln!("  cloud_from_grasp (row-major 4x4) [{}]", m.join(", "));
+        }
+    }
+}
+
+/// Which observations the benchmark detects on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Observation {
+    /// One of the object's partial views (the paper's single-camera setting).
+    Partial,
+    /// The 10,000-point full cloud (both sides of every part visible).
+    Full,
+    /// The chosen partial view merged with the other views of its placement (the object on
+    /// the table seen from every camera around it), each point's normal facing its camera.
+    Placement,
+}
+
+impl Observation {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Partial => "partial",
+            Self::Full => "full",
+            Self::Placement => "placement",
+        }
+    }
+}
+
+impl std::str::FromStr for Observation {
+    type Err = anyhow::Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "partial" => Ok(Self::Partial),
+            "full" => Ok(Self::Full),
+            "placement" => Ok(Self::Placement),
+            o => bail!("observation `{o}`: expected partial, full or placement"),
+        }
+    }
+}
+
+/// What `langshape benchmark-grasping` runs.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    pub dir: PathBuf,
+    pub split_mode: SplitMode,
+    /// train, val or test (the paper: test).
+    pub split: String,
+    /// Language mode of the rows without one_best_part (the paper: part_object_fragment).
+    pub mode: String,
+    /// At most this many instructions per instruction set (seeded order).
+    pub max_instructions: Option<usize>,
+    pub observation: Observation,
+    pub grounding: Option<PathBuf>,
+    pub scorer: Option<PathBuf>,
+    /// Default: the build's seed.
+    pub seed: Option<u64>,
+}
+
+/// The paper's figures of one row (Table IV).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PaperRow {
+    pub part_agnostic_success: f64,
+    pub part_specific_success: f64,
+    pub trial_cost: Option<f64>,
+}
+
+fn paper_row(split: SplitMode, row: usize) -> Option<PaperRow> {
+    let p = |a, s, t| PaperRow {
+        part_agnostic_success: a,
+        part_specific_success: s,
+        trial_cost: t,
+    };
+    let part_wise = [
+        p(0.819, 0.685, None),
+        p(0.633, 0.534, None),
+        p(0.648, 0.540, None),
+        p(0.851, 0.706, Some(28.520)),
+        p(0.827, 0.341, None),
+        p(0.634, 0.254, None),
+        p(0.846, 0.398, Some(33.799)),
+    ];
+    let object_wise = [
+        p(0.837, 0.701, None),
+        p(0.660, 0.555, None),
+        p(0.665, 0.575, None),
+        p(0.859, 0.737, Some(30.136)),
+        p(0.842, 0.338, None),
+        p(0.647, 0.265, None),
+        p(0.846, 0.428, Some(35.990)),
+    ];
+    match split {
+        SplitMode::PartWise => part_wise.get(row).copied(),
+        SplitMode::ObjectWise => object_wise.get(row).copied(),
+    }
+}
+
+/// One row of the benchmark table.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchRow {
+    #[serde(flatten)]
+    pub config: Configuration,
+    pub metrics: ConfigMetrics,
+    /// Highest-score minus random on the same sampling area and instruction set (shared by
+    /// both rows of the pair); `None` without a partner row.
+    pub relative_increase_part_agnostic: Option<f64>,
+    pub relative_increase_part_specific: Option<f64>,
+    pub paper: Option<PaperRow>,
+}
+
+/// One executed (or missing) grasp of one instruction under one configuration.
+#[derive(Debug, Clone, Serialize)]
+pub struct ConfigOutcome {
+    /// Index into [`BenchReport::rows`].
+    pub row: usize,
+    #[serde(flatten)]
+    pub outcome: InstructionOutcome,
+    pub chosen: Option<usize>,
+    pub failure: Option<String>,
+    /// The part each finger touched when the fingers closed (majority of its contacts).
+    pub finger_parts: [Option<u8>; 2],
+}
+
+/// One instruction of the benchmark.
+#[derive(Debug, Clone, Serialize)]
+pub struct InstructionReport {
+    pub object_id: String,
+    pub part_label: u8,
+    pub part_name: String,
+    pub sentence_id: String,
+    pub mode: String,
+    pub observation: u16,
+    pub region_points: usize,
+    pub outcomes: Vec<ConfigOutcome>,
+}
+
+/// The benchmark's result (deterministic for the build and seed: no timings, no paths).
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    pub dataset_fingerprint: String,
+    pub split_mode: String,
+    pub split: String,
+    pub language_mode: String,
+    pub observation: Observation,
+    pub grounding: String,
+    pub scorer: String,
+    pub seed: u64,
+    pub detect: DetectParams,
+    /// Instructions without / with one_best_part.
+    pub instructions_mode: usize,
+    pub instructions_one_best_part: usize,
+    pub notes: Vec<String>,
+    pub rows: Vec<BenchRow>,
+    pub instructions: Vec<InstructionReport>,
+}
+
+#[derive(Debug, Clone)]
+struct Instruction {
+    object_id: String,
+    part_label: u8,
+    part_name: String,
+    sentence_id: String,
+    mode: String,
+    text: String,
+    one_best_part: bool,
+}
+
+/// An object's trial scene and part look-up.
+struct ObjectSim {
+    scene: TrialScene,
+    lookup: PartLookup,
+}
+
+fn shard_files(dir: &Path, table: &str) -> Result<Vec<PathBuf>> {
+    let folder = dir.join(table);
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&folder)
+        .with_context(|| {
+            format!(
+                "{}: no `{table}` table (build the dataset first: langshape build MANIFEST --out DIR)",
+                folder.display()
+            )
+        })?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "parquet")
+                && p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with("shard-"))
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        bail!("{}: no shard files", folder.display());
+    }
+    Ok(files)
+}
+
+/// The instructions of one split: the mode's sentences and the one_best_part sentences of
+/// the split's (object, part) keys, each set in a seeded order and capped.
+fn read_instructions(opts: &BenchOptions, seed: u64) -> Result<(Vec<Instruction>, usize, usize)> {
+    let mut keys: BTreeSet<(String, u8)> = BTreeSet::new();
+    for f in shard_files(&opts.dir, "splits")? {
+        let rows = langshape_schema::splits::splits_from_batch(&read_parquet(&f)?)
+            .with_context(|| f.display().to_string())?;
+        for r in rows {
+            let s = match opts.split_mode {
+                SplitMode::PartWise => &r.part_wise,
+                SplitMode::ObjectWise => &r.object_wise,
+            };
+            if *s == opts.split {
+                keys.insert((r.object_id, r.part_label));
+            }
+        }
+    }
+    let mut sets: [Vec<(u64, Instruction)>; 2] = [Vec::new(), Vec::new()];
+    for f in shard_files(&opts.dir, "language")? {
+        let rows = langshape_schema::language::language_from_batch(&read_parquet(&f)?)
+            .with_context(|| f.display().to_string())?;
+        for r in rows {
+            if !keys.contains(&(r.object_id.clone(), r.part_label)) {
+                continue;
+            }
+            let best = r.mode == "one_best_part";
+            if !best && r.mode != opts.mode {
+                continue;
+            }
+            let order =
+                stream(seed, &r.object_id, r.part_label, &r.sentence_id, "order").next_u64();
+            sets[usize::from(best)].push((
+                order,
+                Instruction {
+                    object_id: r.object_id,
+                    part_label: r.part_label,
+                    part_name: r.part_name,
+                    sentence_id: r.sentence_id,
+                    mode: r.mode,
+                    text: r.text,
+                    one_best_part: best,
+                },
+            ));
+        }
+    }
+    let mut out = Vec::new();
+    let mut counts = [0usize; 2];
+    for (k, set) in sets.iter_mut().enumerate() {
+        set.sort_by(|a, b| (a.0, &a.1.sentence_id).cmp(&(b.0, &b.1.sentence_id)));
+        let cap = opts.max_instructions.unwrap_or(usize::MAX);
+        counts[k] = set.len().min(cap);
+        out.extend(set.drain(..).take(cap).map(|(_, i)| i));
+    }
+    Ok((out, counts[0], counts[1]))
+}
+
+/// The clouds of the given objects, by object, in observation order.
+fn read_clouds(
+    dir: &Path,
+    objects: &BTreeSet<String>,
+    observation: Observation,
+) -> Result<BTreeMap<String, Vec<CloudRecord>>> {
+    let mut out: BTreeMap<String, Vec<CloudRecord>> = BTreeMap::new();
+    for f in shard_files(dir, "clouds")? {
+        let rows = langshape_schema::tables::clouds_from_batch(&read_parquet(&f)?)
+            .with_context(|| f.display().to_string())?;
+        for r in rows {
+            let keep = match observation {
+                Observation::Partial | Observation::Placement => r.kind == CloudKind::Partial,
+                Observation::Full => r.kind == CloudKind::Full,
+            };
+            if keep && objects.contains(&r.object_id) {
+                out.entry(r.object_id.clone()).or_default().push(r);
+            }
+        }
+    }
+    for v in out.values_mut() {
+        v.sort_by_key(|c| c.observation);
+    }
+    Ok(out)
+}
+
+/// Trial scenes of the given objects: the mesh from the build's source, its face labels from
+/// `mesh_labels`, the convex decomposition from the build's cache (as the labels used).
+fn build_sims(dir: &Path, objects: &BTreeSet<String>) -> Result<BTreeMap<String, ObjectSim>> {
+    let bdir = BuildDir::new(dir);
+    let manifest = read_manifest_copy(&bdir)?;
+    let catalog = crate::catalog::Catalog::prepare(&manifest, &bdir)?;
+    let mut recs = BTreeMap::new();
+    for f in shard_files(dir, "objects")? {
+        for r in langshape_schema::tables::objects_from_batch(&read_parquet(&f)?)
+            .with_context(|| f.display().to_string())?
+        {
+            if objects.contains(&r.object_id) {
+                recs.insert(r.object_id.clone(), r);
+            }
+        }
+    }
+    let mut labels = BTreeMap::new();
+    for f in shard_files(dir, "mesh_labels")? {
+        for r in langshape_schema::tables::mesh_labels_from_batch(&read_parquet(&f)?)
+            .with_context(|| f.display().to_string())?
+        {
+            if objects.contains(&r.object_id) {
+                labels.insert(r.object_id.clone(), r.face_labels);
+            }
+        }
+    }
+    let cache = dir.join("_cache").join("vhacd");
+    let ids: Vec<&String> = objects.iter().collect();
+    let sims: Vec<Result<(String, ObjectSim)>> = ids
+        .par_iter()
+        .map(|id| {
+            let rec = recs
+                .get(*id)
+                .with_context(|| format!("{id}: not in the build's objects table"))?;
+            let face_labels = labels
+                .get(*id)
+                .with_context(|| format!("{id}: not in the build's mesh_labels table"))?;
+            let idx = catalog
+                .objects
+                .binary_search_by(|o| o.object_id.as_str().cmp(id.as_str()))
+                .ok()
+                .with_context(|| format!("{id}: no longer in the build's source"))?;
+            let loaded = catalog.load(idx).with_context(|| format!("{id}: loading its mesh"))?;
+            let mesh = loaded.mesh.transformed(&Similarity::from_scaling(rec.scale));
+            if face_labels.len() != mesh.triangles.len() {
+                bail!(
+                    "{id}: {} face labels for {} faces; the source changed since the build (rebuild it)",
+                    face_labels.len(),
+                    mesh.triangles.len()
+                );
+            }
+            let (d, _) = crate::steps::grasp_label::cached_decomposition(
+                &cache,
+                &mesh,
+                &manifest.grasp_label,
+            )
+            .map_err(|e| anyhow::anyhow!("{id}: convex decomposition: {e}"))?;
+            let scene = TrialScene::new(&d, &manifest.gripper, &manifest.grasp_label)
+                .with_context(|| format!("{id}: MuJoCo scene"))?;
+            let lookup = PartLookup::new(&mesh, face_labels)?;
+            Ok(((*id).clone(), ObjectSim { scene, lookup }))
+        })
+        .collect();
+    sims.into_iter().collect()
+}
+
+/// The view an instruction is detected on: a seeded choice among the views that show the
+/// part, else the one that shows most of it.
+fn pick_view<'a>(
+    views: &'a [CloudRecord],
+    ins: &Instruction,
+    seed: u64,
+) -> Option<&'a CloudRecord> {
+    let visible = |v: &CloudRecord| v.labels.iter().filter(|&&l| l == ins.part_label).count();
+    let showing: Vec<&CloudRecord> = views
+        .iter()
+        .filter(|v| visible(v) >= MIN_VISIBLE_POINTS)
+        .collect();
+    if showing.is_empty() {
+        return views
+            .iter()
+            .max_by_key(|v| (visible(v), std::cmp::Reverse(v.observation)));
+    }
+    let mut rng = stream(
+        seed,
+        &ins.object_id,
+        ins.part_label,
+        &ins.sentence_id,
+        "view",
+    );
+    Some(showing[rng.below(showing.len() as u64) as usize])
+}
+
+struct Exec {
+    lifted: bool,
+    on_part: bool,
+    failure: Option<String>,
+    finger_parts: [Option<u8>; 2],
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_instruction(
+    ins: &Instruction,
+    views: &[CloudRecord],
+    sim: &ObjectSim,
+    rows: &[(usize, Configuration)],
+    grounding: &Grounding,
+    scoring: &Scoring,
+    params: &DetectParams,
+    gripper: &GripperConfig,
+    seed: u64,
+    observation: Observation,
+) -> Result<InstructionReport> {
+    let view = pick_view(views, ins, seed)
+        .with_context(|| format!("{}: no observation to detect on", ins.object_id))?;
+    let (viewpoint, world_from_object) = view_frames(view);
+    let group: Vec<&CloudRecord> = match observation {
+        Observation::Placement => views
+            .iter()
+            .filter(|v| v.placement == view.placement)
+            .collect(),
+        _ => vec![view],
+    };
+    let points: Vec<[f32; 3]> = group
+        .iter()
+        .flat_map(|v| v.points.iter().copied())
+        .collect();
+    let labels: Vec<u8> = group
+        .iter()
+        .flat_map(|v| v.labels.iter().copied())
+        .collect();
+    let eyes: Option<Vec<[f64; 3]>> = group
+        .iter()
+        .flat_map(|v| std::iter::repeat_n(view_frames(v).0, v.points.len()))
+        .collect();
+    let cloud = match (&eyes, group.len()) {
+        (Some(eyes), n) if n > 1 => CloudScene::multi_view(&points, params, eyes),
+        _ => CloudScene::new(&points, params, viewpoint),
+    }
+    .with_context(|| format!("{} observation {}", ins.object_id, view.observation))?;
+    let region: Vec<bool> = match grounding {
+        Grounding::Oracle => labels.iter().map(|&l| l == ins.part_label).collect(),
+        Grounding::Model { ground, .. } => ground(&points, &ins.text)?,
+    };
+    let mut data = sim
+        .scene
+        .make_data()
+        .with_context(|| format!("{}: MuJoCo data", ins.object_id))?;
+    let mut outcomes = Vec::new();
+    for area in [SamplingArea::PartGrounding, SamplingArea::Global] {
+        let these: Vec<&(usize, Configuration)> =
+            rows.iter().filter(|(_, c)| c.area == area).collect();
+        if these.is_empty() {
+            continue;
+        }
+        let mut rng = stream(
+            seed,
+            &ins.object_id,
+            ins.part_label,
+            &ins.sentence_id,
+            area.as_str(),
+        );
+        let det = cloud.detect(
+            (area == SamplingArea::PartGrounding).then_some(region.as_slice()),
+            gripper,
+            params,
+            world_from_object.as_ref(),
+            &mut rng,
+        )?;
+        let scores = if these
+            .iter()
+            .any(|(_, c)| c.selection == Selection::HighestScore)
+        {
+            (scoring.score)(&points, &det.candidates)?
+        } else {
+            Vec::new()
+        };
+        // Two selections may pick the same candidate: its (deterministic) trial runs once.
+        let mut done: BTreeMap<usize, Exec> = BTreeMap::new();
+        for (row, c) in these {
+            let mut srng = stream(
+                seed,
+                &ins.object_id,
+                ins.part_label,
+                &ins.sentence_id,
+                &format!("{}/{}", area.as_str(), c.selection.as_str()),
+            );
+            let pick = select(det.candidates.len(), &scores, c.selection, &mut srng);
+            let exec = pick.map(|i| {
+                done.entry(i).or_insert_with(|| {
+                    let g = &det.candidates[i];
+                    let (out, contacts) = sim.scene.run_trial_with_contacts(
+                        &mut data,
+                        &g.cloud_from_grasp,
+                        g.open_width_m,
+                    );
+                    let [l, r] = sim.lookup.finger_labels(&contacts);
+                    let finger_parts = [finger_part(&l), finger_part(&r)];
+                    Exec {
+                        lifted: out.success,
+                        on_part: finger_parts == [Some(ins.part_label); 2],
+                        failure: out.failure.map(|f| f.as_str().to_string()),
+                        finger_parts,
+                    }
+                })
+            });
+            let outcome = InstructionOutcome {
+                sampled: det.seed_points > 0,
+                trials: det.trials,
+                candidates: det.candidates.len() as u32,
+                executed: exec.is_some(),
+                lifted: exec.as_ref().is_some_and(|e| e.lifted),
+                on_part: exec.as_ref().is_some_and(|e| e.on_part),
+            };
+            outcomes.push(ConfigOutcome {
+                row: *row,
+                outcome,
+                chosen: pick,
+                failure: exec.as_ref().and_then(|e| e.failure.clone()),
+                finger_parts: exec.as_ref().map_or([None; 2], |e| e.finger_parts),
+            });
+        }
+    }
+    outcomes.sort_by_key(|o| o.row);
+    Ok(InstructionReport {
+        object_id: ins.object_id.clone(),
+        part_label: ins.part_label,
+        part_name: ins.part_name.clone(),
+        sentence_id: ins.sentence_id.clone(),
+        mode: ins.mode.clone(),
+        observation: view.observation,
+        region_points: region.iter().filter(|&&b| b).count(),
+        outcomes,
+    })
+}
+
+/// `langshape benchmark-grasping`: Table IV on a build.
+pub fn benchmark(opts: &BenchOptions) -> Result<BenchReport> {
+    let bdir = BuildDir::new(&opts.dir);
+    let manifest = read_manifest_copy(&bdir)?;
+    let seed = opts.seed.unwrap_or(manifest.build.seed);
+    let fingerprint = crate::grounding::dataset_fingerprint(&opts.dir)?;
+    let grounding = match &opts.grounding {
+        Some(d) => load_grounder(d)?,
+        None => Grounding::Oracle,
+    };
+    let scoring = match &opts.scorer {
+        Some(d) => load_scorer(d)?,
+        None => quality_scoring(),
+    };
+    let (instructions, n_mode, n_best) = read_instructions(opts, seed)?;
+    if instructions.is_empty() {
+        bail!(
+            "{}: no `{}` or one_best_part sentence of an (object, part) in the {} {} split; \
+             a tiny build may put every key in train (try --split train, or a larger build)",
+            opts.dir.display(),
+            opts.mode,
+            match opts.split_mode {
+                SplitMode::PartWise => "part_wise",
+                SplitMode::ObjectWise => "object_wise",
+            },
+            opts.split
+        );
+    }
+    let objects: BTreeSet<String> = instructions.iter().map(|i| i.object_id.clone()).collect();
+    let clouds = read_clouds(&opts.dir, &objects, opts.observation)?;
+    let sims = build_sims(&opts.dir, &objects)?;
+    let configs = paper_configurations();
+    let params = DetectParams::default();
+    let results: Vec<Result<InstructionReport>> = instructions
+        .par_iter()
+        .map(|ins| {
+            let rows: Vec<(usize, Configuration)> = configs
+                .iter()
+                .copied()
+                .enumerate()
+                .filter(|(_, c)| c.one_best_part == ins.one_best_part)
+                .collect();
+            let views = clouds.get(&ins.object_id).map(Vec::as_slice).unwrap_or(&[]);
+            let sim = sims
+                .get(&ins.object_id)
+                .with_context(|| format!("{}: no trial scene", ins.object_id))?;
+            run_instruction(
+                ins,
+                views,
+                sim,
+                &rows,
+                &grounding,
+                &scoring,
+                &params,
+                &manifest.gripper,
+                seed,
+                opts.observation,
+            )
+            .with_context(|| format!("instruction {} ({})", ins.sentence_id, ins.object_id))
+        })
+        .collect();
+    let reports: Vec<InstructionReport> = results.into_iter().collect::<Result<_>>()?;
+    let mut rows: Vec<BenchRow> = configs
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            let outs: Vec<InstructionOutcome> = reports
+                .iter()
+                .flat_map(|r| r.outcomes.iter())
+                .filter(|o| o.row == k)
+                .map(|o| o.outcome)
+                .collect();
+            BenchRow {
+                config: *c,
+                metrics: summarize(&outs),
+                relative_increase_part_agnostic: None,
+                relative_increase_part_specific: None,
+                paper: paper_row(opts.split_mode, k),
+            }
+        })
+        .collect();
+    for h in 0..rows.len() {
+        let c = rows[h].config;
+        if c.selection != Selection::HighestScore {
+            continue;
+        }
+        let Some(r) = rows.iter().position(|x| {
+            x.config.selection == Selection::Random
+                && x.config.area == c.area
+                && x.config.one_best_part == c.one_best_part
+        }) else {
+            continue;
+        };
+        let (mh, mr) = (rows[h].metrics.clone(), rows[r].metrics.clone());
+        let agn = relative_increase(mh.part_agnostic_success, mr.part_agnostic_success);
+        let spec = relative_increase(mh.part_specific_success, mr.part_specific_success);
+        for i in [h, r] {
+            rows[i].relative_increase_part_agnostic = Some(agn);
+            rows[i].relative_increase_part_specific = Some(spec);
+        }
+    }
+    let mut notes = vec![
+        format!("region: {}", grounding.describe()),
+        format!("highest-score selection ranks by: {}", scoring.name),
+        "execution: the dataset's MuJoCo close-lift-shake trial in the object frame (gravity \
+         -y, no table, cached convex decomposition); part-specific = lifted and the majority \
+         of each finger's contacts on the instructed part's mesh faces"
+            .into(),
+    ];
+    match opts.observation {
+        Observation::Partial => notes.push(
+            "partial views: candidates must keep the gripper above the view's table; a \
+             view showing the instructed part is preferred"
+                .into(),
+        ),
+        Observation::Placement => notes.push(
+            "placement: the chosen view merged with the other views of its placement; the \
+             gripper stays above that placement's table"
+                .into(),
+        ),
+        Observation::Full => {}
+    }
+    Ok(BenchReport {
+        dataset_fingerprint: fingerprint,
+        split_mode: match opts.split_mode {
+            SplitMode::PartWise => "part_wise".into(),
+            SplitMode::ObjectWise => "object_wise".into(),
+        },
+        split: opts.split.clone(),
+        language_mode: opts.mode.clone(),
+        observation: opts.observation,
+        grounding: grounding.describe(),
+        scorer: scoring.name.clone(),
+        seed,
+        detect: params,
+        instructions_mode: n_mode,
+        instructions_one_best_part: n_best,
+        notes,
+        rows,
+        instructions: reports,
+    })
+}
+
+/// The table, laid out like the paper's Table IV, with the paper's figures beside ours.
+pub fn print_table(r: &BenchReport) {
+    crate::outln!(
+        "Fine-grained grasping in simulation ({} split, {} set; {} `{}` + {} one_best_part instructions, {} views)",
+        r.split_mode,
+        r.split,
+        r.instructions_mode,
+        r.language_mode,
+        r.instructions_one_best_part,
+        r.observation.as_str()
+    );
+    for n in &r.notes {
+        crate::outln!("  note: {n}");
+    }
+    crate::outln!(
+        "{:<13} {:<15} {:<14} {:<4} {:>15} {:>7} {:>15} {:>7} {:>7}  | paper: agn.  spec.  cost",
+        "model",
+        "sampling area",
+        "selection",
+        "obp",
+        "part-agnostic",
+        "|d|",
+        "part-specific",
+        "|d|",
+        "trials"
+    );
+    let d = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
+    for row in &r.rows {
+        let m = &row.metrics;
+        let c = &row.config;
+        let paper = row.paper.map_or(String::new(), |p| {
+            format!(
+                "{:.3}  {:.3}  {}",
+                p.part_agnostic_success,
+                p.part_specific_success,
+                p.trial_cost.map_or("-".into(), |t| format!("{t:.3}"))
+            )
+        });
+        crate::outln!(
+            "{:<13} {:<15} {:<14} {:<4} {:>15} {:>7} {:>15} {:>7} {:>7.2}  |        {}",
+            c.model,
+            c.area.as_str(),
+            c.selection.as_str(),
+            if c.one_best_part { "yes" } else { "no" },
+            format!(
+                "{:.3} ({}/{})",
+                m.part_agnostic_success, m.lifted, m.instructions
+            ),
+            d(row.relative_increase_part_agnostic),
+            format!(
+                "{:.3} ({}/{})",
+                m.part_specific_success, m.part_specific, m.instructions
+            ),
+            d(row.relative_increase_part_specific),
+            m.trial_cost,
+            paper
+        );
+    }
+}
+
+/// Writes the report as pretty JSON.
+pub fn write_json(r: &BenchReport, path: &Path) -> Result<()> {
+    let text = serde_json::to_string_pretty(r)? + "\n";
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}

@@ -1,0 +1,188 @@
+//! End-to-end test of `langshape benchmark-grasping` and `langshape grasp` on a real build of
+//! one procedural knife and one mug: the benchmark prints Table IV's seven rows, its JSON
+//! counts add up (per row, and against the per-instruction outcomes), and two runs write the
+//! same bytes; `grasp` detects on a cloud row with the oracle region and says so. Success
+//! rates themselves are not asserted: a handful of instructions cannot show the paper's
+//! margins.
+
+// Test helpers outside #[test] functions fail loudly by design.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod support;
+
+use serde_json::Value;
+
+fn u(v: &Value) -> u64 {
+    v.as_u64().unwrap_or_else(|| panic!("not a count: {v}"))
+}
+
+#[test]
+fn benchmark_prints_table_iv_with_counts_that_add_up_and_is_deterministic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let manifest = support::manifest(tmp.path(), "gb", &["knife", "mug"], 1, "");
+    let build = tmp.path().join("build");
+    support::build_ok(&manifest, &build);
+    let b = build.to_str().unwrap();
+    let (ja, jb) = (tmp.path().join("a.json"), tmp.path().join("b.json"));
+    // One object per category puts every key in train (1 -> 1/0/0).
+    let run = |json: &std::path::Path| {
+        support::ok(&[
+            "benchmark-grasping",
+            b,
+            "--split",
+            "train",
+            "--max-instructions",
+            "4",
+            "--json",
+            json.to_str().unwrap(),
+        ])
+    };
+    let stdout = run(&ja);
+    for needle in [
+        "LangPartGPD",
+        "PointNetGPD",
+        "Random-grasp",
+        "part grounding",
+        "global",
+        "highest-score",
+        "part-agnostic",
+        "part-specific",
+        "ORACLE",
+        "quality",
+        "paper:",
+    ] {
+        assert!(stdout.contains(needle), "no `{needle}` in:\n{stdout}");
+    }
+    run(&jb);
+    let (a, bb) = (std::fs::read(&ja).unwrap(), std::fs::read(&jb).unwrap());
+    assert!(a == bb, "two runs wrote different JSON");
+
+    let r: Value = serde_json::from_slice(&a).unwrap();
+    let (n_mode, n_best) = (
+        u(&r["instructions_mode"]),
+        u(&r["instructions_one_best_part"]),
+    );
+    assert!((1..=4).contains(&n_mode), "{n_mode}");
+    assert!((1..=4).contains(&n_best), "{n_best}");
+    let instructions = r["instructions"].as_array().unwrap();
+    assert_eq!(instructions.len() as u64, n_mode + n_best);
+    let rows = r["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 7);
+    for (k, row) in rows.iter().enumerate() {
+        let m = &row["metrics"];
+        let best = row["one_best_part"].as_bool().unwrap();
+        let n = u(&m["instructions"]);
+        assert_eq!(n, if best { n_best } else { n_mode }, "row {k}");
+        let (sampled, executed, lifted, spec) = (
+            u(&m["sampled"]),
+            u(&m["executed"]),
+            u(&m["lifted"]),
+            u(&m["part_specific"]),
+        );
+        assert!(spec <= lifted && lifted <= executed && executed <= sampled && sampled <= n);
+        let rate = m["part_agnostic_success"].as_f64().unwrap();
+        assert!((rate - lifted as f64 / n as f64).abs() < 1e-12, "row {k}");
+        // The per-instruction outcomes of this row sum to its counts.
+        let outs: Vec<&Value> = instructions
+            .iter()
+            .flat_map(|i| i["outcomes"].as_array().unwrap())
+            .filter(|o| u(&o["row"]) == k as u64)
+            .collect();
+        assert_eq!(outs.len() as u64, n, "row {k}");
+        let count = |f: &dyn Fn(&Value) -> bool| outs.iter().filter(|o| f(o)).count() as u64;
+        assert_eq!(count(&|o| o["lifted"].as_bool().unwrap()), lifted);
+        assert_eq!(
+            count(&|o| o["lifted"].as_bool().unwrap() && o["on_part"].as_bool().unwrap()),
+            spec
+        );
+        let trials: u64 = outs
+            .iter()
+            .filter(|o| o["sampled"].as_bool().unwrap())
+            .map(|o| u(&o["trials"]))
+            .sum();
+        assert!(outs.iter().all(|o| u(&o["trials"]) <= 150));
+        let cost = m["trial_cost"].as_f64().unwrap();
+        if sampled > 0 {
+            assert!(
+                (cost - trials as f64 / sampled as f64).abs() < 1e-9,
+                "row {k}"
+            );
+        }
+        assert!(row["paper"]["part_specific_success"].is_f64());
+    }
+    // Highest-score and random on the same area share one relative increase, as in the paper.
+    let ri = |k: usize| rows[k]["relative_increase_part_specific"].as_f64().unwrap();
+    assert_eq!(ri(0), ri(1));
+    let d = rows[0]["metrics"]["part_specific_success"]
+        .as_f64()
+        .unwrap()
+        - rows[1]["metrics"]["part_specific_success"]
+            .as_f64()
+            .unwrap();
+    assert!((ri(0) - d).abs() < 1e-12);
+    assert!(rows[6]["relative_increase_part_specific"].is_null());
+    // one_best_part instructions are about the category's best part (knife, mug: handle).
+    for i in instructions.iter().filter(|i| i["mode"] == "one_best_part") {
+        assert_eq!(i["part_name"], "handle", "{i}");
+    }
+}
+
+#[test]
+fn grasp_detects_on_a_cloud_row_with_the_oracle_region_or_globally() {
+    let tmp = tempfile::tempdir().unwrap();
+    let manifest = support::manifest(tmp.path(), "g1", &["knife"], 1, "");
+    let build = tmp.path().join("build");
+    support::build_ok(&manifest, &build);
+    let clouds = support::table_files(&build, "clouds");
+    let file = clouds[0].to_str().unwrap();
+    let json = tmp.path().join("grasp.json");
+    let png = tmp.path().join("grasp.png");
+    // Row 0: the knife's full cloud.
+    let out = support::ok(&[
+        "grasp",
+        "--cloud",
+        file,
+        "--row",
+        "0",
+        "--query",
+        "hold the knife by its handle",
+        "--json",
+        json.to_str().unwrap(),
+        "--preview",
+        png.to_str().unwrap(),
+    ]);
+    assert!(out.contains("ORACLE"), "{out}");
+    assert!(out.contains("Random-grasp"), "{out}");
+    assert!(out.contains("width_m"), "{out}");
+    let r: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let w = r["best"]["width_m"].as_f64().unwrap();
+    assert!(w > 0.0 && w <= 0.085, "{w}");
+    assert!(u(&r["trials"]) <= 150 && u(&r["candidates"]) <= 20);
+    assert!(u(&r["region_points"]) < u(&r["points"]));
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+
+    let out = support::ok(&["grasp", "--cloud", file, "--scorer", "quality"]);
+    assert!(out.contains("global"), "{out}");
+    assert!(out.contains("highest score of quality"), "{out}");
+
+    let err = support::err(&[
+        "grasp",
+        "--cloud",
+        file,
+        "--query",
+        "hold the knife by its blade",
+        "--grounding",
+        "/nonexistent",
+    ]);
+    assert!(err.contains("ORACLE"), "{err}");
+    let err = support::err(&[
+        "grasp",
+        "--cloud",
+        file,
+        "--query",
+        "pick it up by the wing",
+    ]);
+    assert!(err.contains("names no part of a knife"), "{err}");
+    let err = support::err(&["grasp", "--cloud", file, "--row", "99"]);
+    assert!(err.contains("out of range"), "{err}");
+}
