@@ -27,7 +27,7 @@ use langshape_grasp_detect::{
     InstructionOutcome, QualityScorer, STAGE, SamplingArea, Selection, finger_part,
     paper_configurations, relative_increase, select, summarize,
 };
-use langshape_grasp_label::{LabelParams, PartLookup, TrialScene};
+use langshape_grasp_label::{PartLookup, TrialScene};
 use langshape_schema::{CloudKind, CloudRecord, category_by_name};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -127,13 +127,10 @@ pub fn load_grounder(dir: &Path) -> Result<Grounding> {
     )
 }
 
-/// The gripper and trial parameters of the build a file lives in (`DIR/clouds/x.parquet`),
-/// else the defaults.
-fn build_settings(dir: Option<&Path>) -> (GripperConfig, LabelParams, Option<u64>) {
-    if let Some(m) = dir.and_then(|d| read_manifest_copy(&BuildDir::new(d)).ok()) {
-        return (m.gripper, m.grasp_label, Some(m.build.seed));
-    }
-    (GripperConfig::default(), LabelParams::default(), None)
+/// The gripper of the build a file lives in (`DIR/clouds/x.parquet`), else the default.
+fn build_gripper(dir: Option<&Path>) -> GripperConfig {
+    dir.and_then(|d| read_manifest_copy(&BuildDir::new(d)).ok())
+        .map_or_else(GripperConfig::default, |m| m.gripper)
 }
 
 /// A view's sensor position in the object (cloud) frame and its `world_from_object`.
@@ -292,7 +289,7 @@ pub fn grasp(req: &GraspRequest) -> Result<GraspReport> {
         .parent()
         .and_then(Path::parent)
         .map(Path::to_path_buf);
-    let (gripper, _, _) = build_settings(build_dir.as_deref());
+    let gripper = build_gripper(build_dir.as_deref());
     let params = DetectParams::default();
     let (viewpoint, world_from_object) = view_frames(&cloud);
     let scene = CloudScene::new(&cloud.points, &params, viewpoint)
