@@ -31,6 +31,7 @@ pub mod catalog;
 pub mod commands;
 pub mod engine;
 pub mod ground;
+pub mod grasp_bench;
 pub mod grounding;
 pub mod grounding_eval;
 pub mod manifest;
