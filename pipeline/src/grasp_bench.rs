@@ -63,9 +63,7 @@ pub fn scoring_from<S: GraspScorer + Send + Sync + 'static>(s: S) -> Scoring {
 /// The analytic stand-in for the learned scorer.
 pub fn quality_scoring() -> Scoring {
     let mut s = scoring_from(QualityScorer);
-    s.name =
-        "quality (analytic antipodal score: the learned PointNetGPD scorer is not wired in yet)"
-            .into();
+    s.name = "quality (analytic antipodal score)".into();
     s
 }
 
@@ -80,11 +78,14 @@ pub fn load_scorer(dir: &Path) -> Result<Scoring> {
     if dir.as_os_str() == "quality" {
         return Ok(quality_scoring());
     }
-    bail!(
-        "--scorer {}: the learned grasp scorer is not wired into langshape yet (issue 11); \
-         use `--scorer quality` for the analytic antipodal score, or leave --scorer out",
-        dir.display()
-    )
+    let scorer = crate::scorer::load_scorer(dir)?;
+    Ok(Scoring {
+        name: format!("PointNetGPD scorer ({})", dir.display()),
+        score: Box::new(move |cloud, grasps| {
+            let poses: Vec<Pose> = grasps.iter().map(|c| c.cloud_from_grasp).collect();
+            Ok(scorer.score(cloud, &poses, 0)?)
+        }),
+    })
 }
 
 /// A region grounder as the CLI uses it: per-point membership of the sentence's region.
@@ -112,19 +113,26 @@ impl Grounding {
     }
 }
 
-/// `--grounding DIR`: a checkpoint folder of `langshape train-grounding`.
-///
-/// INTEGRATION (issue 11): load the checkpoint with `langshape_grounding::load_checkpoint`,
-/// embed the sentence with the frozen encoder, run the model on the cloud (normalised as in
-/// training, `normalize_unit_sphere`) and return `Grounding::Model` whose `ground` thresholds
-/// the per-point logits at 0, in the cloud's point order.
+/// `--grounding DIR`: a training folder of `langshape train-grounding` (any method; its
+/// `best/` epoch). Instructions run in parallel and the model's sentence cache is mutable, so
+/// calls take turns on one loaded model.
 pub fn load_grounder(dir: &Path) -> Result<Grounding> {
-    bail!(
-        "--grounding {}: the grounding model's inference helper is not wired into grasp \
-         detection yet (issue 11); leave --grounding out to use the ORACLE region (the \
-         cloud's ground-truth labels of the part the query names)",
-        dir.display()
-    )
+    let model = crate::ground::load_model(dir, None)?;
+    let name = format!(
+        "{} grounding model ({})",
+        model.record.method.paper_name(),
+        model.dir.display()
+    );
+    let model = std::sync::Mutex::new(model);
+    Ok(Grounding::Model {
+        name,
+        ground: Box::new(move |cloud, sentence| {
+            let mut m = model
+                .lock()
+                .map_err(|_| anyhow::anyhow!("the grounding model's lock was poisoned"))?;
+            Ok(crate::ground::ground_loaded(&mut m, sentence, cloud, 2026)?.mask)
+        }),
+    })
 }
 
 /// The gripper of the build a file lives in (`DIR/clouds/x.parquet`), else the default.
