@@ -174,7 +174,59 @@ fn grasp_detects_on_a_cloud_row_with_the_oracle_region_or_globally() {
         "--grounding",
         "/nonexistent",
     ]);
-    assert!(err.contains("ORACLE"), "{err}");
+    assert!(err.contains("train-grounding"), "{err}");
+    // the trained models plug in: a (barely trained) grounding model gives the region and
+    // the learned scorer ranks the candidates; whether a grasp is found is not the point here
+    let (b, g, s) = (
+        build.to_str().unwrap(),
+        tmp.path().join("grounding"),
+        tmp.path().join("scorer"),
+    );
+    for args in [
+        vec![
+            "train-grounding",
+            b,
+            "--out",
+            g.to_str().unwrap(),
+            "--epochs",
+            "1",
+            "--max-examples",
+            "2",
+            "--batch-size",
+            "2",
+            "--modes",
+            "known_all",
+        ],
+        vec![
+            "train-scorer",
+            b,
+            "--out",
+            s.to_str().unwrap(),
+            "--epochs",
+            "1",
+            "--max-examples",
+            "16",
+        ],
+    ] {
+        support::ok(&args);
+    }
+    let out = support::langshape(&[
+        "grasp",
+        "--cloud",
+        file,
+        "--row",
+        "0",
+        "--query",
+        "hold the knife by its handle",
+        "--grounding",
+        g.to_str().unwrap(),
+        "--scorer",
+        s.to_str().unwrap(),
+    ]);
+    let text = support::stdout_and_stderr(&out);
+    assert!(text.contains("LangPartGPD grounding model"), "{text}");
+    assert!(text.contains("PointNetGPD scorer"), "{text}");
+    assert!(!text.contains("ORACLE"), "{text}");
     let err = support::err(&[
         "grasp",
         "--cloud",
