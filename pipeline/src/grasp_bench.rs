@@ -35,7 +35,7 @@ use sha2::{Digest, Sha256};
 
 use crate::engine::BuildDir;
 use crate::engine::executor::read_manifest_copy;
-use crate::grounding::SplitMode;
+use crate::grounding::{SplitMode, shard_files};
 use crate::writer::read_parquet;
 
 /// A view shows the instructed part when at least this many of its points carry its label;
@@ -711,29 +711,6 @@ struct Instruction {
 struct ObjectSim {
     scene: TrialScene,
     lookup: PartLookup,
-}
-
-fn shard_files(dir: &Path, table: &str) -> Result<Vec<PathBuf>> {
-    let folder = dir.join(table);
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&folder)
-        .with_context(|| {
-            format!(
-                "{}: no `{table}` table (build the dataset first: langshape build MANIFEST --out DIR)",
-                folder.display()
-            )
-        })?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension().is_some_and(|e| e == "parquet")
-                && p.file_name()
-                    .is_some_and(|n| n.to_string_lossy().starts_with("shard-"))
-        })
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        bail!("{}: no shard files", folder.display());
-    }
-    Ok(files)
 }
 
 /// The instructions of one split: the mode's sentences and the one_best_part sentences of

@@ -156,12 +156,13 @@ impl Examples {
     }
 }
 
-fn shard_files(dir: &Path, table: &str) -> Result<Vec<PathBuf>> {
+/// The committed shard files of one table of a build, sorted.
+pub fn shard_files(dir: &Path, table: &str) -> Result<Vec<PathBuf>> {
     let folder = dir.join(table);
     let mut files: Vec<PathBuf> = std::fs::read_dir(&folder)
         .with_context(|| {
             format!(
-                "{}: no `{table}` table (build the dataset first)",
+                "{}: no `{table}` table (build the dataset first: langshape build MANIFEST --out DIR)",
                 folder.display()
             )
         })?

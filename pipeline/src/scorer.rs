@@ -24,6 +24,7 @@ use langshape_schema::CloudKind;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::grounding::shard_files;
 pub use crate::grounding::{SplitMode, dataset_fingerprint};
 use crate::writer::read_parquet;
 
@@ -61,29 +62,6 @@ pub struct ScorerExamples {
     pub skipped_empty: usize,
     /// Grasps of the split without a `grasp_labels` row (a build without labels).
     pub unlabelled: usize,
-}
-
-fn shard_files(dir: &Path, table: &str) -> Result<Vec<PathBuf>> {
-    let folder = dir.join(table);
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&folder)
-        .with_context(|| {
-            format!(
-                "{}: no `{table}` table (build the dataset first)",
-                folder.display()
-            )
-        })?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension().is_some_and(|e| e == "parquet")
-                && p.file_name()
-                    .is_some_and(|n| n.to_string_lossy().starts_with("shard-"))
-        })
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        bail!("{}: no shard files", folder.display());
-    }
-    Ok(files)
 }
 
 /// The gripper a build was made with: `manifest.gripper` of its `dataset.json`.
