@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Issue 10's grounding benchmark (not run in CI): builds manifests/grounding.toml, trains
 # Zero-grounding, Scratch-grounding and LangPartGPD on its part-wise and object-wise splits with
-# the manifest's [grounding] settings, and prints the paper's Table I beside ours. About an hour
-# on a 2-core CPU. Figures land in bench-results/grounding-table1.{json,txt}; the training logs
-# and wall times in build/grounding-models/.
+# the manifest's [grounding] settings, and prints the paper's Table I beside ours. About 90
+# minutes on a 2-core CPU (10 epochs of 600 examples per trained model). Figures land in
+# bench-results/grounding-table1.{json,txt}; the training logs and wall times in
+# build/grounding-models/.
 #
 # Usage: bash scripts/grounding_benchmark.sh [MANIFEST]
 set -euo pipefail
