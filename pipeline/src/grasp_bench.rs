@@ -67,13 +67,9 @@ pub fn quality_scoring() -> Scoring {
     s
 }
 
-/// `--scorer DIR`: the learned PointNetGPD-style scorer's checkpoint folder, or `quality`
-/// for the analytic score.
-///
-/// INTEGRATION (issue 11, branch g-scorer): load the checkpoint here and return
-/// `scoring_from(adapter)`, where the adapter implements [`GraspScorer`] by calling
-/// `Scorer::score(cloud_points_m, grasps, seed)` with the candidates' `cloud_from_grasp` /
-/// `width_m` (both in the cloud frame).
+/// `--scorer DIR`: the learned PointNetGPD-style scorer's checkpoint folder (`train-scorer`),
+/// or `quality` for the analytic score. Candidates' `cloud_from_grasp` are in the cloud frame,
+/// which is what `Scorer::score` takes.
 pub fn load_scorer(dir: &Path) -> Result<Scoring> {
     if dir.as_os_str() == "quality" {
         return Ok(quality_scoring());

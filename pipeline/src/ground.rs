@@ -642,7 +642,7 @@ pub fn region(points_m: &[[f32; 3]], mask: &[bool]) -> Option<Region> {
 /// larger, else every point once plus seeded repeats up to `n_model` (every input point is
 /// then its own nearest model point).
 pub fn sample_indices(n_input: usize, n_model: usize, seed: u64) -> Vec<usize> {
-    let mut rng = SeedKey {
+    let rng = SeedKey {
         build_seed: seed,
         stage: "ground_sample",
         object_id: "",
@@ -650,19 +650,7 @@ pub fn sample_indices(n_input: usize, n_model: usize, seed: u64) -> Vec<usize> {
         index: n_input as u64,
     }
     .rng();
-    if n_input >= n_model {
-        let mut idx: Vec<usize> = (0..n_input).collect();
-        rng.shuffle(&mut idx);
-        idx.truncate(n_model);
-        idx.sort_unstable();
-        idx
-    } else {
-        let mut idx: Vec<usize> = (0..n_input).collect();
-        while idx.len() < n_model {
-            idx.push(rng.below(n_input as u64) as usize);
-        }
-        idx
-    }
+    crate::grounding::sample_indices(n_input, n_model, rng)
 }
 
 /// A uniform grid over a small point set for exact nearest-neighbour queries (ties go to the

@@ -146,13 +146,13 @@ impl Examples {
 
     /// A seeded subset of at most `n` examples (all when fewer), in their original order.
     pub fn subset(&self, n: usize, seed: u64) -> Vec<&Example> {
-        let mut idx: Vec<usize> = (0..self.examples.len()).collect();
-        if idx.len() > n {
-            Rng::from_u64(seed).shuffle(&mut idx);
-            idx.truncate(n);
-            idx.sort_unstable();
+        if self.examples.len() <= n {
+            return self.examples.iter().collect();
         }
-        idx.into_iter().map(|i| &self.examples[i]).collect()
+        sample_indices(self.examples.len(), n, Rng::from_u64(seed))
+            .into_iter()
+            .map(|i| &self.examples[i])
+            .collect()
     }
 }
 
@@ -369,19 +369,19 @@ fn downsample(
     ))
 }
 
-/// `n` indices into `len` items: a seeded subset in ascending order, or all of them plus
-/// seeded repeats when `len < n`.
+/// `n` indices into `len` items: a seeded subset in ascending order, or, when `len < n`,
+/// every item once in order followed by seeded repeats (so item `i` is at position `i`).
 pub fn sample_indices(len: usize, n: usize, mut rng: Rng) -> Vec<usize> {
     let mut idx: Vec<usize> = (0..len).collect();
     if len >= n {
         rng.shuffle(&mut idx);
         idx.truncate(n);
+        idx.sort_unstable();
     } else {
         while idx.len() < n {
             idx.push(rng.below(len as u64) as usize);
         }
     }
-    idx.sort_unstable();
     idx
 }
 

@@ -149,13 +149,14 @@ pub fn eval_table(req: &EvalRequest) -> Result<Vec<Row>> {
         };
         for (mode, examples) in groups {
             let examples = match req.max_examples {
-                Some(n) if examples.len() > n => {
-                    let mut idx: Vec<usize> = (0..examples.len()).collect();
-                    langshape_geometry::Rng::from_u64(rec.seed ^ 0x7E57).shuffle(&mut idx);
-                    idx.truncate(n);
-                    idx.sort_unstable();
-                    idx.into_iter().map(|i| examples[i]).collect()
-                }
+                Some(n) if examples.len() > n => crate::grounding::sample_indices(
+                    examples.len(),
+                    n,
+                    langshape_geometry::Rng::from_u64(rec.seed ^ 0x7E57),
+                )
+                .into_iter()
+                .map(|i| examples[i])
+                .collect(),
                 _ => examples,
             };
             if examples.is_empty() {

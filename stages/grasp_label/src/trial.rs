@@ -110,31 +110,44 @@ impl TrialScene {
 
     /// (left, right) finger touching the object, and the deepest gripper-object penetration.
     fn contacts(&self, d: &Data<'_>) -> ([bool; 2], f64) {
-        let ids = &self.ids;
-        let body_of = self.model.geom_bodyid();
         let mut touch = [false; 2];
         let mut deepest = 0.0f64;
         for c in d.contact() {
-            let (g1, g2) = (c.geom1 as usize, c.geom2 as usize);
-            let other = match (
-                ids.object_geoms.contains(&g1),
-                ids.object_geoms.contains(&g2),
-            ) {
-                (true, false) => g2,
-                (false, true) => g1,
-                _ => continue,
+            let Some(finger) = self.object_contact_finger(c.geom1, c.geom2) else {
+                continue;
             };
-            let finger = body_of
-                .get(other)
-                .and_then(|&b| ids.finger_of_body.get(b as usize));
-            match finger {
-                Some(1) => touch[0] = true,
-                Some(2) => touch[1] = true,
-                _ => {}
+            if let Some(k) = finger {
+                touch[k] = true;
             }
             deepest = deepest.min(c.dist);
         }
         (touch, -deepest)
+    }
+
+    /// For a contact between the object and something else: `Some(finger)` with the finger
+    /// (0 left, 1 right) that something belongs to, or `Some(None)` for another gripper part;
+    /// `None` when the object is not one side (or both are).
+    fn object_contact_finger(&self, geom1: i32, geom2: i32) -> Option<Option<usize>> {
+        let ids = &self.ids;
+        let (g1, g2) = (geom1 as usize, geom2 as usize);
+        let other = match (
+            ids.object_geoms.contains(&g1),
+            ids.object_geoms.contains(&g2),
+        ) {
+            (true, false) => g2,
+            (false, true) => g1,
+            _ => return None,
+        };
+        let finger = self
+            .model
+            .geom_bodyid()
+            .get(other)
+            .and_then(|&b| ids.finger_of_body.get(b as usize));
+        Some(match finger {
+            Some(1) => Some(0),
+            Some(2) => Some(1),
+            _ => None,
+        })
     }
 
     /// Sets the hand's controls to open (at `open_w` for the default jaw, whose fingers are
@@ -224,27 +237,11 @@ impl TrialScene {
 
     /// Where each finger touches the object now, in the object's body frame.
     fn finger_contact_points(&self, d: &Data<'_>) -> FingerContacts {
-        let ids = &self.ids;
-        let body_of = self.model.geom_bodyid();
-        let object_from_sim = self.body_pose(d, ids.object_body).inverse();
+        let object_from_sim = self.body_pose(d, self.ids.object_body).inverse();
         let mut out = FingerContacts::default();
         for c in d.contact() {
-            let (g1, g2) = (c.geom1 as usize, c.geom2 as usize);
-            let other = match (
-                ids.object_geoms.contains(&g1),
-                ids.object_geoms.contains(&g2),
-            ) {
-                (true, false) => g2,
-                (false, true) => g1,
-                _ => continue,
-            };
-            let finger = body_of
-                .get(other)
-                .and_then(|&b| ids.finger_of_body.get(b as usize));
-            let k = match finger {
-                Some(1) => 0,
-                Some(2) => 1,
-                _ => continue,
+            let Some(Some(k)) = self.object_contact_finger(c.geom1, c.geom2) else {
+                continue;
             };
             let p = object_from_sim * Point3::new(c.pos[0], c.pos[1], c.pos[2]);
             out.points_m[k].push([p.x, p.y, p.z]);
