@@ -125,6 +125,52 @@ fn benchmark_prints_table_iv_with_counts_that_add_up_and_is_deterministic() {
     for i in instructions.iter().filter(|i| i["mode"] == "one_best_part") {
         assert_eq!(i["part_name"], "handle", "{i}");
     }
+    // The default sampler is the closing-region one, and a view's trials stand on its table.
+    assert_eq!(r["detect"]["sampler"], "closing_region");
+    assert!(stdout.contains("the view's table plane"), "{stdout}");
+
+    // INPUT may be a manifest: its [grasp_detect] section sets the sampler.
+    let antipodal = support::manifest(
+        tmp.path(),
+        "gb2",
+        &["knife", "mug"],
+        1,
+        "\n[grasp_detect]\nsampler = \"antipodal\"\nmax_trials = 40\n",
+    );
+    let jc = tmp.path().join("c.json");
+    support::ok(&[
+        "benchmark-grasping",
+        antipodal.to_str().unwrap(),
+        "--data",
+        b,
+        "--split",
+        "train",
+        "--max-instructions",
+        "1",
+        "--json",
+        jc.to_str().unwrap(),
+    ]);
+    let c: Value = serde_json::from_slice(&std::fs::read(&jc).unwrap()).unwrap();
+    assert_eq!(c["detect"]["sampler"], "antipodal");
+    assert_eq!(c["detect"]["max_trials"], 40);
+    assert!(
+        c["instructions"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|i| i["outcomes"].as_array().unwrap())
+            .all(|o| u(&o["trials"]) <= 40)
+    );
+    // A typo in the section is a manifest error that names the key.
+    let typo = support::manifest(
+        tmp.path(),
+        "gb3",
+        &["knife"],
+        1,
+        "\n[grasp_detect]\nsamplr = \"antipodal\"\n",
+    );
+    let e = support::err(&["benchmark-grasping", typo.to_str().unwrap(), "--data", b]);
+    assert!(e.contains("samplr"), "{e}");
 }
 
 #[test]

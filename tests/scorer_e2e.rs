@@ -146,6 +146,39 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
         a.iter().map(|p| p.unwrap_or(0.0)).collect::<Vec<_>>()
     );
 
+    // settings from a manifest's [grasp_score], the checkpoint beside the build by default
+    let m2 = manifest(
+        tmp.path(),
+        "mug2",
+        &["mug"],
+        1,
+        "\n[grasp_score]\nepochs = 1\nbatch_size = 16\nmax_examples_per_epoch = 40\nnum_points = 32\n",
+    );
+    ok(&["train-scorer", m2.to_str().unwrap(), "--data", b]);
+    let dflt = tmp.path().join("build-models").join("scorer-part_wise");
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dflt.join("checkpoint.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        (meta["epoch"].as_u64(), meta["step"].as_u64()),
+        (Some(1), Some(3))
+    );
+    assert_eq!(meta["config"]["num_points"], 32);
+    let bad = manifest(
+        tmp.path(),
+        "mug3",
+        &["mug"],
+        1,
+        "\n[grasp_score]\nbatch_size = 0\n",
+    );
+    let out = langshape(&["train-scorer", bad.to_str().unwrap(), "--data", b]);
+    assert!(!out.status.success());
+    assert!(
+        stdout_and_stderr(&out).contains("grasp_score"),
+        "{}",
+        stdout_and_stderr(&out)
+    );
+
     // another dataset's checkpoint is refused: the same build with another shard checksum
     let json = build.join("dataset.json");
     let mut dataset: serde_json::Value =

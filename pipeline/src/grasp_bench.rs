@@ -4,17 +4,18 @@
 //! select one, execute it with the dataset's own MuJoCo close-lift-shake trial
 //! (`langshape-grasp-label`) and judge part-agnostic and part-specific success.
 //!
-//! Two seams take the learned models when they are merged: [`load_grounder`] (the 3D part
-//! language grounding model of `langshape-grounding`) and [`load_scorer`] (the PointNetGPD-
-//! style scorer). Until then the region is an ORACLE (the cloud's ground-truth labels of the
-//! instructed part) and "highest-score" ranks by the analytic antipodal quality, and every
-//! report says so.
+//! The learned models plug in at [`load_grounder`] (a `train-grounding` checkpoint) and
+//! [`load_scorer`] (a `train-scorer` checkpoint); without them the region is an ORACLE (the
+//! cloud's ground-truth labels of the instructed part) and "highest-score" ranks by the
+//! analytic antipodal quality, and every report says so.
 //!
 //! Frames: clouds are stored in the object frame, so candidates are object-frame grasps and
-//! run unchanged in the labelling scene (object frame, gravity along -y, the same protocol
-//! and cached convex decomposition as the `grasp_labels` table). A partial view's table
-//! (world z = 0 of its `world_from_object`) rejects candidates whose gripper would pass
-//! under it; the trial itself has no table, as in the labels.
+//! run in the labelling scene's object frame with its protocol and cached convex
+//! decomposition. A view's table (world z = 0 of its `world_from_object`) rejects candidates
+//! whose gripper would pass under it, and the trial of a view's grasp has that table too
+//! (gravity and the lift along the placement's up): without it, a top-down grasp that
+//! squeezes an object towards the table pushes it away through where the table stands.
+//! Full clouds have no placement; their trials are the labels' (gravity -y, no table).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -24,10 +25,10 @@ use langshape_geometry::gripper::GripperConfig;
 use langshape_geometry::{Pose, Rng, SeedKey, Similarity, pose_from_row_major};
 use langshape_grasp_detect::{
     Candidate, CloudScene, ConfigMetrics, Configuration, DetectParams, GraspScorer,
-    InstructionOutcome, QualityScorer, STAGE, SamplingArea, Selection, finger_part,
+    InstructionOutcome, QualityScorer, STAGE, Sampler, SamplingArea, Selection, finger_part,
     paper_configurations, relative_increase, select, summarize,
 };
-use langshape_grasp_label::{PartLookup, TrialScene};
+use langshape_grasp_label::{Decomposition, LabelParams, PartLookup, TablePlane, TrialScene};
 use langshape_schema::{CloudKind, CloudRecord, category_by_name};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -126,15 +127,47 @@ pub fn load_grounder(dir: &Path) -> Result<Grounding> {
             let mut m = model
                 .lock()
                 .map_err(|_| anyhow::anyhow!("the grounding model's lock was poisoned"))?;
-            Ok(crate::ground::ground_loaded(&mut m, sentence, cloud, 2026)?.mask)
+            let g = crate::ground::ground_loaded(&mut m, sentence, cloud, 2026)?;
+            Ok(region_or_best_guess(&g.probability, &g.mask))
         }),
     })
+}
+
+/// A grounded region smaller than this falls back to the model's most probable points.
+const MIN_REGION_POINTS: usize = 32;
+
+/// The thresholded mask, or, when fewer than [`MIN_REGION_POINTS`] pass, the model's best
+/// guess: its `max(32, n / 20)` most probable points (ties at the cut included). A detector
+/// asked for a part always has somewhere to sample, as a robot would act on its best guess;
+/// an empty region would leave the part-grounded rows no candidate at all.
+fn region_or_best_guess(probability: &[f32], mask: &[bool]) -> Vec<bool> {
+    if mask.iter().filter(|&&m| m).count() >= MIN_REGION_POINTS || probability.is_empty() {
+        return mask.to_vec();
+    }
+    let k = (probability.len() / 20)
+        .max(MIN_REGION_POINTS)
+        .min(probability.len());
+    let mut sorted: Vec<f32> = probability.to_vec();
+    sorted.sort_by(|a, b| b.total_cmp(a));
+    let cut = sorted[k - 1];
+    probability.iter().map(|&p| p >= cut).collect()
 }
 
 /// The gripper of the build a file lives in (`DIR/clouds/x.parquet`), else the default.
 fn build_gripper(dir: Option<&Path>) -> GripperConfig {
     dir.and_then(|d| read_manifest_copy(&BuildDir::new(d)).ok())
         .map_or_else(GripperConfig::default, |m| m.gripper)
+}
+
+/// The build manifest's `[grasp_detect]` (defaults without one), the sampler overridden.
+fn detect_params(dir: Option<&Path>, sampler: Option<Sampler>) -> DetectParams {
+    let mut p = dir
+        .and_then(|d| read_manifest_copy(&BuildDir::new(d)).ok())
+        .map_or_else(DetectParams::default, |m| m.grasp_detect);
+    if let Some(s) = sampler {
+        p.sampler = s;
+    }
+    p
 }
 
 /// A view's sensor position in the object (cloud) frame and its `world_from_object`.
@@ -219,6 +252,8 @@ pub struct GraspRequest {
     pub scorer: Option<PathBuf>,
     pub preview: Option<PathBuf>,
     pub seed: u64,
+    /// Overrides the build manifest's `grasp_detect.sampler`.
+    pub sampler: Option<Sampler>,
 }
 
 /// The chosen grasp, in the cloud frame.
@@ -294,7 +329,7 @@ pub fn grasp(req: &GraspRequest) -> Result<GraspReport> {
         .and_then(Path::parent)
         .map(Path::to_path_buf);
     let gripper = build_gripper(build_dir.as_deref());
-    let params = DetectParams::default();
+    let params = detect_params(build_dir.as_deref(), req.sampler);
     let (viewpoint, world_from_object) = view_frames(&cloud);
     let scene = CloudScene::new(&cloud.points, &params, viewpoint)
         .with_context(|| format!("{} row {}", req.cloud.display(), req.row))?;
@@ -593,6 +628,11 @@ pub struct BenchOptions {
     pub scorer: Option<PathBuf>,
     /// Default: the build's seed.
     pub seed: Option<u64>,
+    /// The manifest's `[grasp_detect]`.
+    pub detect: DetectParams,
+    /// Trials of a view's grasps have the view's table (the default); false: the labels'
+    /// table-less scene.
+    pub sim_table: bool,
 }
 
 /// The paper's figures of one row (Table IV).
@@ -707,6 +747,10 @@ struct Instruction {
 struct ObjectSim {
     scene: TrialScene,
     lookup: PartLookup,
+    /// For the per-placement scenes with a table.
+    decomposition: Decomposition,
+    label: LabelParams,
+    gripper: GripperConfig,
 }
 
 /// The instructions of one split: the mode's sentences and the one_best_part sentences of
@@ -851,7 +895,16 @@ fn build_sims(dir: &Path, objects: &BTreeSet<String>) -> Result<BTreeMap<String,
             let scene = TrialScene::new(&d, &manifest.gripper, &manifest.grasp_label)
                 .with_context(|| format!("{id}: MuJoCo scene"))?;
             let lookup = PartLookup::new(&mesh, face_labels)?;
-            Ok(((*id).clone(), ObjectSim { scene, lookup }))
+            Ok((
+                (*id).clone(),
+                ObjectSim {
+                    scene,
+                    lookup,
+                    decomposition: d,
+                    label: manifest.grasp_label.clone(),
+                    gripper: manifest.gripper.clone(),
+                },
+            ))
         })
         .collect();
     sims.into_iter().collect()
@@ -903,6 +956,7 @@ fn run_instruction(
     gripper: &GripperConfig,
     seed: u64,
     observation: Observation,
+    sim_table: bool,
 ) -> Result<InstructionReport> {
     let view = pick_view(views, ins, seed)
         .with_context(|| format!("{}: no observation to detect on", ins.object_id))?;
@@ -935,8 +989,20 @@ fn run_instruction(
         Grounding::Oracle => labels.iter().map(|&l| l == ins.part_label).collect(),
         Grounding::Model { ground, .. } => ground(&points, &ins.text)?,
     };
-    let mut data = sim
-        .scene
+    let table_scene = match (&world_from_object, sim_table) {
+        (Some(w), true) => Some(
+            TrialScene::on_table(
+                &sim.decomposition,
+                &sim.gripper,
+                &sim.label,
+                &TablePlane::from_world_from_object(w),
+            )
+            .with_context(|| format!("{}: MuJoCo scene on the view's table", ins.object_id))?,
+        ),
+        _ => None,
+    };
+    let scene = table_scene.as_ref().unwrap_or(&sim.scene);
+    let mut data = scene
         .make_data()
         .with_context(|| format!("{}: MuJoCo data", ins.object_id))?;
     let mut outcomes = Vec::new();
@@ -982,7 +1048,7 @@ fn run_instruction(
             let exec = pick.map(|i| {
                 done.entry(i).or_insert_with(|| {
                     let g = &det.candidates[i];
-                    let (out, contacts) = sim.scene.run_trial_with_contacts(
+                    let (out, contacts) = scene.run_trial_with_contacts(
                         &mut data,
                         &g.cloud_from_grasp,
                         g.open_width_m,
@@ -1059,7 +1125,7 @@ pub fn benchmark(opts: &BenchOptions) -> Result<BenchReport> {
     let clouds = read_clouds(&opts.dir, &objects, opts.observation)?;
     let sims = build_sims(&opts.dir, &objects)?;
     let configs = paper_configurations();
-    let params = DetectParams::default();
+    let params = opts.detect.clone();
     let results: Vec<Result<InstructionReport>> = instructions
         .par_iter()
         .map(|ins| {
@@ -1084,6 +1150,7 @@ pub fn benchmark(opts: &BenchOptions) -> Result<BenchReport> {
                 &manifest.gripper,
                 seed,
                 opts.observation,
+                opts.sim_table,
             )
             .with_context(|| format!("instruction {} ({})", ins.sentence_id, ins.object_id))
         })
@@ -1131,10 +1198,16 @@ pub fn benchmark(opts: &BenchOptions) -> Result<BenchReport> {
     let mut notes = vec![
         format!("region: {}", grounding.describe()),
         format!("highest-score selection ranks by: {}", scoring.name),
-        "execution: the dataset's MuJoCo close-lift-shake trial in the object frame (gravity \
-         -y, no table, cached convex decomposition); part-specific = lifted and the majority \
-         of each finger's contacts on the instructed part's mesh faces"
-            .into(),
+        format!(
+            "execution: the dataset's MuJoCo close-lift-shake trial in the object frame \
+             (cached convex decomposition; {}); part-specific = lifted and the majority of \
+             each finger's contacts on the instructed part's mesh faces",
+            if opts.sim_table && opts.observation != Observation::Full {
+                "the view's table plane under the object, gravity and the lift along its up"
+            } else {
+                "gravity -y, no table, as in the labels"
+            }
+        ),
     ];
     match opts.observation {
         Observation::Partial => notes.push(
@@ -1234,4 +1307,25 @@ pub fn print_table(r: &BenchReport) {
 pub fn write_json(r: &BenchReport, path: &Path) -> Result<()> {
     let text = serde_json::to_string_pretty(r)? + "\n";
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_region_under_32_points_falls_back_to_the_most_probable_twentieth() {
+        // 1,000 points, probability rising with the index, none over the 0.5 threshold.
+        let p: Vec<f32> = (0..1000).map(|i| i as f32 / 4000.0).collect();
+        let none = vec![false; 1000];
+        let r = region_or_best_guess(&p, &none);
+        assert_eq!(r.iter().filter(|&&m| m).count(), 50);
+        assert!(r[950..].iter().all(|&m| m) && !r[949]);
+        // A region of 32 or more points is kept as the model thresholded it.
+        let mut some = vec![false; 1000];
+        some[..40].iter_mut().for_each(|m| *m = true);
+        assert_eq!(region_or_best_guess(&p, &some), some);
+        // A tiny cloud: at least 32 points, at most all of them.
+        assert_eq!(region_or_best_guess(&p[..10], &none[..10]), vec![true; 10]);
+    }
 }

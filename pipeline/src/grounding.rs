@@ -1214,6 +1214,24 @@ impl TrainOverrides {
     }
 }
 
+/// A downstream command's INPUT: a build folder (its recorded manifest; `data` defaults to
+/// it) or a manifest (the build folder is `data`, default `build/<build.name>`).
+pub fn manifest_and_data(
+    input: &Path,
+    data: Option<PathBuf>,
+) -> Result<(crate::manifest::Manifest, PathBuf)> {
+    if input.is_dir() {
+        let dir = crate::engine::layout::BuildDir::new(input);
+        let manifest = crate::engine::executor::read_manifest_copy(&dir)
+            .with_context(|| format!("{}: not a build folder", input.display()))?;
+        Ok((manifest, data.unwrap_or_else(|| input.to_path_buf())))
+    } else {
+        let manifest = crate::manifest::Manifest::load(input)?;
+        let data = data.unwrap_or_else(|| Path::new("build").join(&manifest.build.name));
+        Ok((manifest, data))
+    }
+}
+
 /// The training request of `langshape train-grounding INPUT`: INPUT is a manifest (the build
 /// folder is `data`, default `build/<build.name>`) or a build folder (its recorded manifest).
 pub fn resolve_training(
@@ -1223,16 +1241,7 @@ pub fn resolve_training(
     overrides: TrainOverrides,
     device: String,
 ) -> Result<TrainRequest> {
-    let (manifest, data) = if input.is_dir() {
-        let dir = crate::engine::layout::BuildDir::new(input);
-        let manifest = crate::engine::executor::read_manifest_copy(&dir)
-            .with_context(|| format!("{}: not a build folder", input.display()))?;
-        (manifest, data.unwrap_or_else(|| input.to_path_buf()))
-    } else {
-        let manifest = crate::manifest::Manifest::load(input)?;
-        let data = data.unwrap_or_else(|| Path::new("build").join(&manifest.build.name));
-        (manifest, data)
-    };
+    let (manifest, data) = manifest_and_data(input, data)?;
     let mut params = manifest.grounding.clone();
     overrides.apply(&mut params)?;
     let out = out.unwrap_or_else(|| {

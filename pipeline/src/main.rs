@@ -371,34 +371,42 @@ enum Command {
     /// Trains on the train split, prints validation accuracy / AUC / top-1 success per
     /// epoch, checkpoints into --out after every epoch and resumes from it (same dataset).
     ///
+    /// Settings come from the manifest's [grasp_score] section (the paper's defaults: 60
+    /// epochs, batch 64, lr 5e-3, PointNet); the flags below override them.
+    ///
     /// Example:  langshape train-scorer build/tiny --out build/scorer --epochs 5
+    ///           langshape train-scorer manifests/tiny.toml      (build/tiny, out build/tiny-models/scorer-part_wise)
     #[command(verbatim_doc_comment)]
     TrainScorer {
-        /// A finished build folder (with dataset.json and grasp_labels).
-        dir: PathBuf,
-        /// The checkpoint folder (model.safetensors + checkpoint.json).
+        /// A manifest (its build folder is --data, default build/<build.name>) or a finished
+        /// build folder (with dataset.json and grasp_labels; its recorded manifest is used).
+        input: PathBuf,
+        /// The build folder when INPUT is a manifest.
         #[arg(long)]
-        out: PathBuf,
+        data: Option<PathBuf>,
+        /// The checkpoint folder (model.safetensors + checkpoint.json); default
+        /// <build>-models/scorer-<split_mode>.
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// part_wise or object_wise.
-        #[arg(long, default_value = "part_wise")]
-        split_mode: String,
-        /// Epochs in all (the paper: 60); a resumed run continues up to this.
-        #[arg(long, default_value_t = 60)]
-        epochs: u32,
-        /// The paper: 64.
-        #[arg(long, default_value_t = 64)]
-        batch_size: usize,
-        /// Adam learning rate (the paper: 5e-3).
-        #[arg(long, default_value_t = 5e-3)]
-        lr: f64,
-        #[arg(long, default_value_t = 2026)]
-        seed: u64,
+        #[arg(long)]
+        split_mode: Option<String>,
+        /// Epochs in all; a resumed run continues up to this.
+        #[arg(long)]
+        epochs: Option<u32>,
+        #[arg(long)]
+        batch_size: Option<usize>,
+        /// Adam learning rate.
+        #[arg(long)]
+        lr: Option<f64>,
+        #[arg(long)]
+        seed: Option<u64>,
         /// pointnet or pointnet++ (a fresh model only).
-        #[arg(long, default_value = "pointnet")]
-        encoder: String,
+        #[arg(long)]
+        encoder: Option<String>,
         /// Points per crop (a fresh model only).
-        #[arg(long, default_value_t = 256)]
-        num_points: usize,
+        #[arg(long)]
+        num_points: Option<usize>,
         /// At most this many training examples per epoch.
         #[arg(long)]
         max_examples: Option<usize>,
@@ -448,6 +456,11 @@ enum Command {
         /// Also draw the cloud and the chosen grasp into this PNG.
         #[arg(long)]
         preview: Option<PathBuf>,
+        /// closing_region (GPD-style, works on one partial view) or antipodal (the far
+        /// contact must be observed: merged or full clouds); default: the build manifest's
+        /// grasp_detect.sampler (closing_region).
+        #[arg(long)]
+        sampler: Option<String>,
         #[arg(long, default_value_t = 2026)]
         seed: u64,
         /// Also write the result as JSON here.
@@ -462,8 +475,12 @@ enum Command {
     /// Example:  langshape benchmark-grasping build/medium --split-mode part_wise --json bench.json
     #[command(verbatim_doc_comment)]
     BenchmarkGrasping {
-        /// A finished build folder (with dataset.json).
-        dir: PathBuf,
+        /// A manifest (its build folder is --data, default build/<build.name>) or a finished
+        /// build folder (with dataset.json); [grasp_detect] comes from it.
+        input: PathBuf,
+        /// The build folder when INPUT is a manifest.
+        #[arg(long)]
+        data: Option<PathBuf>,
         /// part_wise or object_wise.
         #[arg(long, default_value = "part_wise")]
         split_mode: String,
@@ -486,9 +503,18 @@ enum Command {
         /// A grasp scorer checkpoint folder, or `quality` (the default until one is wired).
         #[arg(long)]
         scorer: Option<PathBuf>,
+        /// closing_region (GPD-style, works on one partial view) or antipodal (the far
+        /// contact must be observed: merged or full clouds); default: the build manifest's
+        /// grasp_detect.sampler (closing_region).
+        #[arg(long)]
+        sampler: Option<String>,
         /// Default: the build's seed.
         #[arg(long)]
         seed: Option<u64>,
+        /// Run the trials of a view's grasps without the view's table (the labels' scene:
+        /// gravity -y, nothing under the object).
+        #[arg(long)]
+        no_sim_table: bool,
         /// Also write the table and every instruction's outcome as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -946,7 +972,8 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::TrainScorer {
-            dir,
+            input,
+            data,
             out,
             split_mode,
             epochs,
@@ -958,17 +985,45 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             max_examples,
             json,
         } => {
+            let (mut p, dir) = langshape::scorer::resolve_input(&input, data)?;
+            if let Some(v) = split_mode {
+                p.split_mode = v;
+            }
+            if let Some(v) = epochs {
+                p.epochs = v;
+            }
+            if let Some(v) = batch_size {
+                p.batch_size = v;
+            }
+            if let Some(v) = lr {
+                p.learning_rate = v;
+            }
+            if let Some(v) = seed {
+                p.seed = v;
+            }
+            if let Some(v) = encoder {
+                p.encoder = v.parse()?;
+            }
+            if let Some(v) = num_points {
+                p.num_points = v;
+            }
+            if max_examples.is_some() {
+                p.max_examples_per_epoch = max_examples;
+            }
+            p.validate()
+                .map_err(|e| anyhow::anyhow!("train-scorer: {e}"))?;
+            let out = out.unwrap_or_else(|| langshape::scorer::default_out(&dir, &p.split_mode));
             let r = langshape::scorer::train(&langshape::scorer::TrainScorerOptions {
                 dir,
                 out: out.clone(),
-                split_mode: split_mode.parse()?,
-                epochs,
-                batch_size,
-                learning_rate: lr,
-                seed,
-                encoder: encoder.parse()?,
-                num_points,
-                max_examples,
+                split_mode: p.split_mode.parse()?,
+                epochs: p.epochs,
+                batch_size: p.batch_size,
+                learning_rate: p.learning_rate,
+                seed: p.seed,
+                encoder: p.encoder,
+                num_points: p.num_points,
+                max_examples: p.max_examples_per_epoch,
             })?;
             langshape::outln!(
                 "{} split: {}",
@@ -1008,6 +1063,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             scorer,
             preview,
             seed,
+            sampler,
             json,
         } => {
             let r = langshape::grasp_bench::grasp(&langshape::grasp_bench::GraspRequest {
@@ -1018,6 +1074,9 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                 scorer,
                 preview: preview.clone(),
                 seed,
+                sampler: sampler
+                    .map(|s| s.parse().map_err(anyhow::Error::msg))
+                    .transpose()?,
             })?;
             langshape::grasp_bench::print_grasp(&r);
             if let (Some(p), Some(_)) = (&preview, &r.best) {
@@ -1034,7 +1093,8 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             })
         }
         Command::BenchmarkGrasping {
-            dir,
+            input,
+            data,
             split_mode,
             split,
             mode,
@@ -1043,8 +1103,15 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             grounding,
             scorer,
             seed,
+            sampler,
+            no_sim_table,
             json,
         } => {
+            let (manifest, dir) = langshape::grounding::manifest_and_data(&input, data)?;
+            let mut detect = manifest.grasp_detect;
+            if let Some(s) = sampler {
+                detect.sampler = s.parse().map_err(anyhow::Error::msg)?;
+            }
             let r = langshape::grasp_bench::benchmark(&langshape::grasp_bench::BenchOptions {
                 dir,
                 split_mode: split_mode.parse()?,
@@ -1055,6 +1122,8 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                 grounding,
                 scorer,
                 seed,
+                detect,
+                sim_table: !no_sim_table,
             })?;
             langshape::grasp_bench::print_table(&r);
             if let Some(path) = json {

@@ -51,6 +51,13 @@ pub struct Manifest {
     /// The downstream grounding model (`langshape train-grounding`); no dataset stage reads it.
     #[serde(default)]
     pub grounding: langshape_grounding::GroundingParams,
+    /// The downstream grasp scorer (`langshape train-scorer`).
+    #[serde(default)]
+    pub grasp_score: langshape_grasp_score::ScorerParams,
+    /// Downstream grasp detection on observed clouds (`langshape grasp`,
+    /// `benchmark-grasping`).
+    #[serde(default)]
+    pub grasp_detect: langshape_grasp_detect::DetectParams,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -343,6 +350,12 @@ impl Manifest {
             .validate()
             .map_err(|e| bad("grasp_label", e.to_string()))?;
         self.grounding.validate().map_err(|e| bad("grounding", e))?;
+        self.grasp_score
+            .validate()
+            .map_err(|e| bad("grasp_score", e))?;
+        self.grasp_detect
+            .validate()
+            .map_err(|e| bad("grasp_detect", e.to_string()))?;
         for mode in &self.grounding.modes {
             if langshape_language::Mode::parse(mode).is_none() {
                 return Err(bad(

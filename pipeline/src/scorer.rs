@@ -266,6 +266,25 @@ pub struct TrainScorerOptions {
     pub max_examples: Option<usize>,
 }
 
+/// `train-scorer INPUT`: INPUT is a manifest (the build folder is `data`, default
+/// `build/<build.name>`) or a build folder (its recorded manifest); its `[grasp_score]`.
+pub fn resolve_input(
+    input: &Path,
+    data: Option<PathBuf>,
+) -> Result<(langshape_grasp_score::ScorerParams, PathBuf)> {
+    let (manifest, dir) = crate::grounding::manifest_and_data(input, data)?;
+    Ok((manifest.grasp_score, dir))
+}
+
+/// The default checkpoint folder: `<build>-models/scorer-<split_mode>` beside the build.
+pub fn default_out(dir: &Path, split_mode: &str) -> PathBuf {
+    let base = dir
+        .file_name()
+        .map_or_else(|| "build".to_owned(), |n| n.to_string_lossy().into_owned());
+    dir.with_file_name(format!("{base}-models"))
+        .join(format!("scorer-{split_mode}"))
+}
+
 /// What `train-scorer` reports (and writes with `--json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct TrainScorerReport {

@@ -9,7 +9,7 @@ use langshape_geometry::{Pose, Rng};
 use nalgebra::{Point3, Translation3, Vector3};
 
 use crate::normals::{Facing, Tree, build_tree, normals_with_tree, p64};
-use crate::{DetectError, DetectParams};
+use crate::{DetectError, DetectParams, Sampler};
 
 /// The stage name in every random stream's key.
 pub const STAGE: &str = "grasp_detect";
@@ -18,9 +18,11 @@ pub const STAGE: &str = "grasp_detect";
 #[derive(Debug, Clone, PartialEq)]
 pub struct Candidate {
     /// Grasp frame (x approach, y closing from contact a to contact b, z = x cross y; origin
-    /// between the contacts) in the cloud frame.
+    /// between the contacts) in the cloud frame. Closing-region candidates: the contacts are
+    /// the outermost points between the fingers, `width_m / 2` either side of the origin
+    /// along y, not necessarily on one line with it.
     pub cloud_from_grasp: Pose,
-    /// Distance between the two contacts.
+    /// Distance between the two contacts (closing region: along the closing axis).
     pub width_m: f64,
     /// Jaw opening during the approach (width plus the clearance on each side).
     pub open_width_m: f64,
@@ -62,9 +64,16 @@ pub struct Rejections {
     pub too_wide: u32,
     /// The contact line leaves the far contact's friction cone.
     pub outside_cone: u32,
-    /// Contact pairs with no approach left.
+    /// Contact pairs (antipodal) or trials (closing region) with no approach left.
     pub no_free_approach: u32,
-    /// Approaches (not trials) with a cloud point inside a gripper box.
+    /// Closing-region poses with fewer than `min_closing_points` cloud points between the
+    /// fingers.
+    pub sparse_closing_region: u32,
+    /// Closing-region poses whose outermost points between the fingers (the contacts) are
+    /// not both in the grounded region.
+    pub contact_outside_region: u32,
+    /// Approaches (not trials; closing region: poses) with a cloud point inside a gripper
+    /// box.
     pub approach_collides: u32,
     /// Approaches with a gripper corner below the table.
     pub approach_below_table: u32,
@@ -87,21 +96,41 @@ pub struct Detection {
 /// An observed cloud prepared for sampling: its k-d tree and normals (built once, shared by
 /// every region and every configuration).
 pub struct CloudScene<'c> {
-    points: &'c [[f32; 3]],
-    normals: Vec<Vector3<f64>>,
-    centroid: Point3<f64>,
+    pub(crate) points: &'c [[f32; 3]],
+    pub(crate) normals: Vec<Vector3<f64>>,
+    pub(crate) centroid: Point3<f64>,
     /// The sensor of every point (one for a single view, none for a full cloud).
-    viewpoints: Viewpoints,
+    pub(crate) viewpoints: Viewpoints,
 }
 
-enum Viewpoints {
+pub(crate) enum Viewpoints {
     None,
     One(Point3<f64>),
     PerPoint(Vec<Point3<f64>>),
 }
 
+/// What both samplers are given: the seeds and which points may carry a contact.
+pub(crate) struct Task<'a> {
+    pub eligible: &'a [bool],
+    pub seeds: &'a [usize],
+    pub gripper: &'a GripperConfig,
+    pub params: &'a DetectParams,
+    pub world_from_cloud: Option<&'a Pose>,
+}
+
+/// A direction drawn uniformly over the spherical cap within `acos(cos_min)` of the unit
+/// `axis` (uniform cosine is uniform solid angle).
+pub(crate) fn in_cone(axis: &Vector3<f64>, cos_min: f64, rng: &mut Rng) -> Vector3<f64> {
+    let t1 = perpendicular(axis);
+    let t2 = axis.cross(&t1);
+    let cos_t = rng.range(cos_min, 1.0);
+    let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+    let phi = rng.range(0.0, std::f64::consts::TAU);
+    axis * cos_t + (t1 * phi.cos() + t2 * phi.sin()) * sin_t
+}
+
 /// Any unit vector perpendicular to `v` (unit).
-fn perpendicular(v: &Vector3<f64>) -> Vector3<f64> {
+pub(crate) fn perpendicular(v: &Vector3<f64>) -> Vector3<f64> {
     let a = if v.x.abs() < 0.9 {
         Vector3::x()
     } else {
@@ -229,7 +258,7 @@ impl<'c> CloudScene<'c> {
     }
 
     /// Whether any cloud point lies strictly inside one of the boxes at `cloud_from_grasp`.
-    fn boxes_hit_cloud(&self, cloud_from_grasp: &Pose, boxes: &[GripperBox]) -> bool {
+    pub(crate) fn boxes_hit_cloud(&self, cloud_from_grasp: &Pose, boxes: &[GripperBox]) -> bool {
         let grasp_from_cloud = cloud_from_grasp.inverse();
         // Boxes are axis-aligned in the grasp frame, so each is a centre and half extents.
         let b: Vec<(Vector3<f64>, [f64; 3])> = boxes
@@ -254,9 +283,28 @@ impl<'c> CloudScene<'c> {
         })
     }
 
-    /// Samples candidates in the region (`None`: the whole cloud). `world_from_cloud`: the
-    /// table is the plane world z = 0 and the gripper must stay above it. Deterministic for
-    /// the state of `rng`.
+    /// Whether every gripper corner at `cloud_from_grasp` stays `clearance_m` above the
+    /// table (world z = 0); true without a table.
+    pub(crate) fn above_table(
+        world_from_cloud: Option<&Pose>,
+        cloud_from_grasp: &Pose,
+        boxes: &[GripperBox],
+        clearance_m: f64,
+    ) -> bool {
+        let Some(w) = world_from_cloud else {
+            return true;
+        };
+        let world_from_grasp = w * cloud_from_grasp;
+        boxes.iter().all(|bx| {
+            bx.corners_grasp()
+                .iter()
+                .all(|c| (world_from_grasp * c).z >= clearance_m)
+        })
+    }
+
+    /// Samples candidates in the region (`None`: the whole cloud) with `params.sampler`.
+    /// `world_from_cloud`: the table is the plane world z = 0 and the gripper must stay above
+    /// it. Deterministic for the state of `rng`.
     pub fn detect(
         &self,
         region: Option<&[bool]>,
@@ -279,6 +327,29 @@ impl<'c> CloudScene<'c> {
         if seeds.is_empty() {
             return Ok(out);
         }
+        let task = Task {
+            eligible: &eligible,
+            seeds: &seeds,
+            gripper,
+            params,
+            world_from_cloud,
+        };
+        match params.sampler {
+            Sampler::Antipodal => self.detect_antipodal(&task, rng, &mut out),
+            Sampler::ClosingRegion => self.detect_closing_region(&task, rng, &mut out),
+        }
+        out.cap_reached = out.candidates.len() < params.max_candidates as usize;
+        Ok(out)
+    }
+
+    fn detect_antipodal(&self, task: &Task<'_>, rng: &mut Rng, out: &mut Detection) {
+        let Task {
+            eligible,
+            seeds,
+            gripper,
+            params,
+            world_from_cloud,
+        } = *task;
         let max_open = gripper.max_opening_m;
         let cone_cos = 1.0 / (1.0 + params.friction * params.friction).sqrt();
         let lr2 = params.line_radius_m * params.line_radius_m;
@@ -291,13 +362,7 @@ impl<'c> CloudScene<'c> {
             let a = p64(&self.points[ia]);
             let n_a = self.normals[ia];
             // Axis uniformly inside the cone around the inward normal (as grasp_sample does).
-            let inward = -n_a;
-            let t1 = perpendicular(&inward);
-            let t2 = inward.cross(&t1);
-            let cos_t = rng.range(cone_cos, 1.0);
-            let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-            let phi = rng.range(0.0, std::f64::consts::TAU);
-            let axis = inward * cos_t + (t1 * phi.cos() + t2 * phi.sin()) * sin_t;
+            let axis = in_cone(&-n_a, cone_cos, rng);
             // The far jaw closes from the full opening: the first surface it meets is the
             // on-line point farthest along the axis within the opening.
             let mut far: Option<(usize, f64)> = None;
@@ -370,17 +435,14 @@ impl<'c> CloudScene<'c> {
                     rej.approach_collides += 1;
                     continue;
                 }
-                if let Some(w) = world_from_cloud {
-                    let world_from_grasp = w * cloud_from_grasp;
-                    let above = boxes.iter().all(|bx| {
-                        bx.corners_grasp()
-                            .iter()
-                            .all(|c| (world_from_grasp * c).z >= params.table_clearance_m)
-                    });
-                    if !above {
-                        rej.approach_below_table += 1;
-                        continue;
-                    }
+                if !Self::above_table(
+                    world_from_cloud,
+                    &cloud_from_grasp,
+                    &boxes,
+                    params.table_clearance_m,
+                ) {
+                    rej.approach_below_table += 1;
+                    continue;
                 }
                 out.candidates.push(Candidate {
                     cloud_from_grasp,
@@ -402,14 +464,20 @@ impl<'c> CloudScene<'c> {
                 rej.no_free_approach += 1;
             }
         }
-        out.cap_reached = out.candidates.len() < target;
-        Ok(out)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// These cases test the far-contact (antipodal) sampler on closed clouds.
+    fn antipodal_defaults() -> DetectParams {
+        DetectParams {
+            sampler: Sampler::Antipodal,
+            ..DetectParams::default()
+        }
+    }
 
     /// A closed 4 cm cube's surface on a 2 mm grid, centred on the origin (no duplicates at
     /// the edges).
@@ -452,7 +520,7 @@ mod tests {
         let params = DetectParams {
             max_candidates: 40,
             max_trials: 400,
-            ..DetectParams::default()
+            ..antipodal_defaults()
         };
         let d = run(Some(&region), &params, 3);
         assert!(d.candidates.len() >= 10, "{:?}", d.rejected);
@@ -482,7 +550,7 @@ mod tests {
 
     #[test]
     fn sampling_stops_at_20_candidates_or_150_trials() {
-        let params = DetectParams::default();
+        let params = antipodal_defaults();
         let d = run(None, &params, 5);
         assert_eq!(d.candidates.len(), 20);
         assert!(!d.cap_reached);
@@ -495,7 +563,7 @@ mod tests {
         corner[0] = true;
         let tight = DetectParams {
             region_radius_m: 0.001,
-            ..DetectParams::default()
+            ..antipodal_defaults()
         };
         let d = run(Some(&corner), &tight, 5);
         assert_eq!(
@@ -512,7 +580,7 @@ mod tests {
     #[test]
     fn no_cloud_point_inside_the_gripper_and_the_table_is_respected() {
         let pts = cube_cloud();
-        let params = DetectParams::default();
+        let params = antipodal_defaults();
         let scene = CloudScene::new(&pts, &params, None).unwrap();
         let gripper = GripperConfig::default();
         let d = scene
@@ -550,7 +618,7 @@ mod tests {
                 }
             })
             .collect();
-        let params = DetectParams::default();
+        let params = antipodal_defaults();
         let scene = CloudScene::multi_view(&pts, &params, &eyes).unwrap();
         let central = |p: &[f32; 3]| p[1].abs() < 0.015 && p[2].abs() < 0.015;
         for (p, n) in pts.iter().zip(scene.normals()) {
@@ -576,7 +644,7 @@ mod tests {
 
     #[test]
     fn bad_inputs_are_named() {
-        let params = DetectParams::default();
+        let params = antipodal_defaults();
         let few = [[0.0f32; 3]; 5];
         assert!(matches!(
             CloudScene::new(&few, &params, None),

@@ -12,6 +12,7 @@
 //! (20), the paper's rule. A scorer ([`GraspScorer`]) ranks candidates; selection is the
 //! highest score or a random candidate.
 
+mod closing;
 mod detect;
 mod metrics;
 mod normals;
@@ -21,7 +22,7 @@ mod select;
 pub use detect::{Candidate, CloudScene, Detection, Rejections, STAGE};
 pub use metrics::{ConfigMetrics, InstructionOutcome, finger_part, relative_increase, summarize};
 pub use normals::estimate_normals;
-pub use params::DetectParams;
+pub use params::{DetectParams, Sampler};
 pub use select::{
     Configuration, GraspScorer, QualityScorer, RegionGrounder, SamplingArea, Selection,
     paper_configurations, select,

@@ -5,10 +5,50 @@ use serde::{Deserialize, Serialize};
 
 use crate::DetectError;
 
+/// Which candidate generator runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Sampler {
+    /// GPD / PointNetGPD style (the default): approach along a seed's inward normal, jaw
+    /// axis turned about it, the hand pushed in as deep as it goes free; the contacts are the
+    /// outermost cloud points between the fingers. It needs one side of a part only, so it
+    /// works on a single partial view, where the far side is not observed.
+    #[default]
+    ClosingRegion,
+    /// Dex-Net style: an axis in the seed's friction cone and the far contact found on the
+    /// closing line among the cloud's points. Needs both sides observed (merged or full
+    /// clouds).
+    Antipodal,
+}
+
+impl Sampler {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::ClosingRegion => "closing_region",
+            Self::Antipodal => "antipodal",
+        }
+    }
+}
+
+impl std::str::FromStr for Sampler {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "closing_region" => Ok(Self::ClosingRegion),
+            "antipodal" => Ok(Self::Antipodal),
+            other => Err(format!(
+                "unknown sampler {other:?}: use closing_region or antipodal"
+            )),
+        }
+    }
+}
+
 /// How candidates are sampled on an observed cloud.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DetectParams {
+    /// The candidate generator.
+    pub sampler: Sampler,
     /// Sampling trials at most (the paper: 150).
     pub max_trials: u32,
     /// Sampling stops once this many good candidates are found (the paper: 20).
@@ -38,11 +78,26 @@ pub struct DetectParams {
     /// With a table plane (`world_from_cloud`), every gripper corner must stay this far above
     /// world z = 0.
     pub table_clearance_m: f64,
+    /// Closing region: the approach is drawn within this angle of the seed's inward normal.
+    pub approach_tilt_rad: f64,
+    /// Closing region: fewer cloud points between the finger pads, behind the bite line
+    /// (grasp x <= 0), reject the pose: noise, a grazing edge, or a part only the fingertips
+    /// would touch.
+    pub min_closing_points: u32,
+    /// Closing region: the points that count as held lie at least this far behind the bite
+    /// line (grasp x <= -this): a pose whose part only reaches the fingertips slips or, on
+    /// a single view, hides a wider unobserved body right under them.
+    pub min_hold_depth_m: f64,
+    /// Closing region: the hand is pushed in from its deepest position (the seed at the
+    /// fingers' base) out towards the fingertips in steps of this length; the deepest free
+    /// pose is kept.
+    pub depth_step_m: f64,
 }
 
 impl Default for DetectParams {
     fn default() -> Self {
         Self {
+            sampler: Sampler::default(),
             max_trials: 150,
             max_candidates: 20,
             normal_neighbours: 16,
@@ -54,6 +109,10 @@ impl Default for DetectParams {
             approach_distance_m: 0.05,
             region_radius_m: 0.005,
             table_clearance_m: 0.0,
+            approach_tilt_rad: 0.35,
+            min_closing_points: 8,
+            min_hold_depth_m: 0.01,
+            depth_step_m: 0.005,
         }
     }
 }
@@ -103,11 +162,41 @@ impl DetectParams {
                 return bad(field, format!("must be a length in (0, 1] metres, got {v}"));
             }
         }
+        if !(self.approach_tilt_rad.is_finite()
+            && (0.0..=std::f64::consts::FRAC_PI_2).contains(&self.approach_tilt_rad))
+        {
+            return bad(
+                "approach_tilt_rad",
+                format!(
+                    "must be in [0, pi/2] radians, got {}",
+                    self.approach_tilt_rad
+                ),
+            );
+        }
+        if !(1..=100_000).contains(&self.min_closing_points) {
+            return bad(
+                "min_closing_points",
+                format!("must be in 1..=100000, got {}", self.min_closing_points),
+            );
+        }
+        if !(self.depth_step_m.is_finite()
+            && self.depth_step_m >= 0.0005
+            && self.depth_step_m <= 0.1)
+        {
+            return bad(
+                "depth_step_m",
+                format!(
+                    "must be a length in [0.0005, 0.1] metres, got {}",
+                    self.depth_step_m
+                ),
+            );
+        }
         for (field, v) in [
             ("min_width_m", self.min_width_m),
             ("pregrasp_clearance_m", self.pregrasp_clearance_m),
             ("approach_distance_m", self.approach_distance_m),
             ("table_clearance_m", self.table_clearance_m),
+            ("min_hold_depth_m", self.min_hold_depth_m),
         ] {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
                 return bad(field, format!("must be a length in [0, 1] metres, got {v}"));

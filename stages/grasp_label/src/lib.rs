@@ -20,7 +20,7 @@ pub use contact_parts::PartLookup;
 pub use decompose::{ConvexPiece, Decomposition, decompose};
 pub use error::LabelError;
 pub use params::{LabelParams, TrialParams, VhacdParams};
-pub use scene::TrialScene;
+pub use scene::{TablePlane, TrialScene};
 pub use trial::{FailureReason, FingerContacts, TrialOutcome};
 pub use user_gripper::UserGripper;
 

@@ -82,6 +82,32 @@ pub struct TrialScene {
     pub(crate) params: LabelParams,
     pub mass_kg: f64,
     pub pieces: usize,
+    /// Up in the object frame: against gravity, the lift direction (+y without a table).
+    pub(crate) up: nalgebra::Vector3<f64>,
+    /// The table plane's geom, when the scene has one.
+    pub(crate) table_geom: Option<usize>,
+}
+
+/// A table under the object (a placement's support plane), in the object frame: its unit
+/// normal points up (gravity is against it, the lift along it) and `point_m` lies on it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TablePlane {
+    pub up: [f64; 3],
+    pub point_m: [f64; 3],
+}
+
+impl TablePlane {
+    /// The table world z = 0 of a placement, seen from the object: `object_from_world`'s
+    /// image of the world origin and of world +z.
+    pub fn from_world_from_object(world_from_object: &langshape_geometry::Pose) -> Self {
+        let object_from_world = world_from_object.inverse();
+        let up = object_from_world.rotation * nalgebra::Vector3::z();
+        let p = object_from_world.translation.vector;
+        Self {
+            up: [up.x, up.y, up.z],
+            point_m: [p.x, p.y, p.z],
+        }
+    }
 }
 
 fn fmt_v(v: [f64; 3]) -> String {
@@ -152,7 +178,7 @@ pub fn scene_xml(
     gripper: &GripperConfig,
     params: &LabelParams,
 ) -> Result<(String, f64), LabelError> {
-    scene_xml_with(d, gripper, params, None)
+    scene_xml_with(d, gripper, params, None, None)
 }
 
 /// Where a user gripper goes: its MJCF file (absolute), the body to attach and the pose of
@@ -180,6 +206,7 @@ fn scene_xml_with(
     gripper: &GripperConfig,
     params: &LabelParams,
     user: Option<&UserAttach>,
+    table: Option<&TablePlane>,
 ) -> Result<(String, f64), LabelError> {
     let default_jaw = user.is_none();
     let mass_kg = d.mesh_volume_m3 * params.density_kg_m3;
@@ -192,6 +219,14 @@ fn scene_xml_with(
     let t = &params.trial;
     let mu = params.friction;
     let tor = t.torsional_friction_m;
+    // Without a table the text is the labelling scene's, byte for byte (gravity -y).
+    let gravity = match table {
+        None => "0 -9.81 0".to_owned(),
+        Some(tp) => {
+            let u = nalgebra::Vector3::from(tp.up).normalize() * -9.81;
+            fmt_v([u.x, u.y, u.z])
+        }
+    };
     let mut x = String::with_capacity(64 * 1024);
     let w = |x: &mut String, s: std::fmt::Arguments| {
         let _ = x.write_fmt(s);
@@ -200,7 +235,7 @@ fn scene_xml_with(
         &mut x,
         format_args!(
             "<mujoco model=\"grasp_trial\">\n<compiler angle=\"radian\" autolimits=\"true\"/>\n\
-             <option timestep=\"{}\" gravity=\"0 -9.81 0\" integrator=\"implicitfast\" cone=\"elliptic\">\
+             <option timestep=\"{}\" gravity=\"{gravity}\" integrator=\"implicitfast\" cone=\"elliptic\">\
              <flag multiccd=\"{}\"/></option>\n\
              <default><geom solref=\"0.004 1\" solimp=\"0.95 0.99 0.001\"/></default>\n<asset>\n",
             t.timestep_s,
@@ -297,6 +332,20 @@ fn scene_xml_with(
         );
     }
     x.push_str("</body>\n");
+    if let Some(tp) = table {
+        // A plane collides with the object and the gripper alike (it is in both groups).
+        w(
+            &mut x,
+            format_args!(
+                "<geom name=\"table\" type=\"plane\" size=\"0 0 1\" pos=\"{}\" zaxis=\"{}\" \
+                 contype=\"{OBJECT_CONTYPE}\" conaffinity=\"{}\" condim=\"4\" \
+                 friction=\"{mu} {tor} 0.0001\"/>\n",
+                fmt_v(tp.point_m),
+                fmt_v(tp.up),
+                GRIPPER_CONTYPE | OBJECT_CONTYPE
+            ),
+        );
+    }
     w(
         &mut x,
         format_args!(
@@ -338,6 +387,10 @@ fn scene_xml_with(
     }
     x.push_str("</actuator>\n</mujoco>\n");
     Ok((x, mass_kg))
+}
+
+fn model_geom(model: &MjModel, name: &str) -> Option<usize> {
+    model.name_to_id(MjtObjBase::mjOBJ_GEOM, name)
 }
 
 fn id_of(model: &MjModel, kind: MjtObjBase, name: &str) -> Result<usize, LabelError> {
@@ -382,14 +435,46 @@ impl TrialScene {
         gripper: &GripperConfig,
         params: &LabelParams,
     ) -> Result<Self, LabelError> {
+        Self::build(d, gripper, params, None)
+    }
+
+    /// The scene with a table plane under the object (a placement's, for trials of grasps
+    /// detected in that placement's views): gravity against `table.up`, the lift along it,
+    /// and the object can no longer be pushed through the support it stood on.
+    pub fn on_table(
+        d: &Decomposition,
+        gripper: &GripperConfig,
+        params: &LabelParams,
+        table: &TablePlane,
+    ) -> Result<Self, LabelError> {
+        let n = nalgebra::Vector3::from(table.up).norm();
+        if !(n.is_finite() && n > 1e-9 && table.point_m.iter().all(|v| v.is_finite())) {
+            return Err(LabelError::Param {
+                field: "table",
+                problem: format!("not a plane: up {:?}, point {:?}", table.up, table.point_m),
+            });
+        }
+        let table = TablePlane {
+            up: (nalgebra::Vector3::from(table.up) / n).into(),
+            point_m: table.point_m,
+        };
+        Self::build(d, gripper, params, Some(&table))
+    }
+
+    fn build(
+        d: &Decomposition,
+        gripper: &GripperConfig,
+        params: &LabelParams,
+        table: Option<&TablePlane>,
+    ) -> Result<Self, LabelError> {
         gripper.validate().map_err(|e| LabelError::Param {
             field: "gripper",
             problem: e.to_string(),
         })?;
         if let Some(user) = &params.user_gripper {
-            return Self::new_user(d, gripper, params, user);
+            return Self::new_user(d, gripper, params, user, table);
         }
-        let (xml, mass_kg) = scene_xml(d, gripper, params)?;
+        let (xml, mass_kg) = scene_xml_with(d, gripper, params, None, table)?;
         let model =
             MjModel::from_xml_string(&xml).map_err(|e| LabelError::Compile(format!("{e:?}")))?;
         let (palm_body, object_body, palm_qpos, object_dof, object_geoms) =
@@ -423,6 +508,7 @@ impl TrialScene {
                 finger_act: [act("left")?, act("right")?],
             },
         };
+        let table_geom = table.and_then(|_| model_geom(&model, "table"));
         Ok(Self {
             model,
             ids,
@@ -430,6 +516,8 @@ impl TrialScene {
             params: params.clone(),
             mass_kg,
             pieces: d.pieces.len(),
+            up: table.map_or(nalgebra::Vector3::y(), |t| nalgebra::Vector3::from(t.up)),
+            table_geom,
         })
     }
 
@@ -441,6 +529,7 @@ impl TrialScene {
         gripper: &GripperConfig,
         params: &LabelParams,
         user: &UserGripper,
+        table: Option<&TablePlane>,
     ) -> Result<Self, LabelError> {
         // Checks the file and the adapter first, so errors name the file and the element.
         let (hand, checked) = user.load()?;
@@ -468,7 +557,7 @@ impl TrialScene {
             base_body: user.base_body.clone(),
             palm_from_frame: user.base_from_grasp().inverse() * parent_from_base.inverse(),
         };
-        let (xml, mass_kg) = scene_xml_with(d, gripper, params, Some(&attach))?;
+        let (xml, mass_kg) = scene_xml_with(d, gripper, params, Some(&attach), table)?;
         let mut model = MjModel::from_xml_string(&xml).map_err(|e| {
             user_err(
                 "mjcf",
@@ -535,6 +624,7 @@ impl TrialScene {
                 ctrl_closed: user.ctrl_closed,
             },
         };
+        let table_geom = table.and_then(|_| model_geom(&model, "table"));
         Ok(Self {
             model,
             ids,
@@ -542,6 +632,8 @@ impl TrialScene {
             params: params.clone(),
             mass_kg,
             pieces: d.pieces.len(),
+            up: table.map_or(nalgebra::Vector3::y(), |t| nalgebra::Vector3::from(t.up)),
+            table_geom,
         })
     }
 

@@ -510,3 +510,72 @@ fn robotiq_2f85_wrong_adapter_names_the_key() {
     let e = a.load().unwrap_err().to_string();
     assert!(e.contains("body `base_mnt`"), "{e}");
 }
+
+/// A prism whose cross-section narrows upwards (+y): 7 cm wide at y = -0.02, 1 cm at the top,
+/// its sides 37 degrees off vertical, steeper than the friction cone (atan 0.6 = 31 degrees).
+fn wedge() -> Mesh {
+    let mut m = langshape_geometry::shapes::box_mesh([0.035, 0.02, 0.02]);
+    for v in &mut m.vertices {
+        if v[1] > 0.0 {
+            v[0] = v[0].signum() * 0.005;
+        }
+    }
+    m
+}
+
+/// Regression (the part-grounded benchmark on partial views lifted 2 objects in 100): a
+/// top-down grasp that squeezes an object towards the table pushed it, in a scene without a
+/// table, down and out of the jaw. On the table the object cannot go down.
+#[test]
+fn top_down_squeeze_towards_the_table_does_not_push_the_object_through_it() {
+    let params = LabelParams::default();
+    let d = decompose(&wedge(), &params.vhacd).unwrap();
+    let gripper = GripperConfig::default();
+    let pose = top_down([0.0, 0.005, 0.0]);
+    let free = TrialScene::new(&d, &gripper, &params).unwrap();
+    let mut data = free.make_data().unwrap();
+    let out = free.run_trial(&mut data, &pose, 0.07);
+    assert!(
+        out.lift_m < -0.01,
+        "without a table the jaw squeezes it down: {out:?}"
+    );
+    let table = crate::TablePlane {
+        up: [0.0, 1.0, 0.0],
+        point_m: [0.0, -0.02, 0.0],
+    };
+    let on = TrialScene::on_table(&d, &gripper, &params, &table).unwrap();
+    let mut data = on.make_data().unwrap();
+    let out = on.run_trial(&mut data, &pose, 0.07);
+    assert!(out.lift_m > -0.005, "the table holds it up: {out:?}");
+    assert_ne!(
+        out.failure,
+        Some(FailureReason::InitialPenetration),
+        "{out:?}"
+    );
+}
+
+#[test]
+fn on_a_table_gravity_and_the_lift_follow_the_tables_up() {
+    let params = LabelParams::default();
+    let d = decompose(&cube(0.025), &params.vhacd).unwrap();
+    let gripper = GripperConfig::default();
+    // The box lies on its side: the table's up is the object's +z, the table at z = -0.025.
+    let table = crate::TablePlane {
+        up: [0.0, 0.0, 2.0],
+        point_m: [0.0, 0.0, -0.025],
+    };
+    let scene = TrialScene::on_table(&d, &gripper, &params, &table).unwrap();
+    let xml = crate::scene::scene_xml(&d, &gripper, &params).unwrap().0;
+    assert!(xml.contains("gravity=\"0 -9.81 0\"") && !xml.contains("table"));
+    let mut data = scene.make_data().unwrap();
+    let from_above = grasp([0.0, 0.0, 0.0], -Vector3::z(), Vector3::x());
+    let out = scene.run_trial(&mut data, &from_above, 0.07);
+    assert!(out.success, "{out:?}");
+    assert!(out.lift_m > 0.1, "lifted along +z: {out:?}");
+    // A plane without a normal is refused.
+    let bad = crate::TablePlane {
+        up: [0.0, 0.0, 0.0],
+        point_m: [0.0; 3],
+    };
+    assert!(TrialScene::on_table(&d, &gripper, &params, &bad).is_err());
+}

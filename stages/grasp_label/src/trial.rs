@@ -63,8 +63,6 @@ pub struct FingerContacts {
     pub points_m: [Vec<[f64; 3]>; 2],
 }
 
-/// Up in the object frame (gravity points the other way).
-const UP: Vector3<f64> = Vector3::new(0.0, 1.0, 0.0);
 /// Finger speed below which the fingers count as settled on the object.
 const SETTLED_SPEED_M_S: f64 = 0.005;
 /// Closing lasts at least this long before it may count as settled.
@@ -138,6 +136,10 @@ impl TrialScene {
             (false, true) => g1,
             _ => return None,
         };
+        // The table holds the object up; it neither grasps nor counts as penetration.
+        if Some(other) == self.table_geom {
+            return None;
+        }
         let finger = self
             .model
             .geom_bodyid()
@@ -285,6 +287,8 @@ impl TrialScene {
     ) -> TrialOutcome {
         let t = &self.params.trial;
         let ids = &self.ids;
+        // Up in the object frame (gravity points the other way).
+        let up = self.up;
         let dt = t.timestep_s;
         let g = &self.gripper;
         let mut out = TrialOutcome {
@@ -332,7 +336,7 @@ impl TrialScene {
         let support = |d: &mut Data<'_>, on: bool| {
             // Holds the object against gravity until the lift, as a table would.
             let f = if on {
-                UP * (mass * 9.81)
+                up * (mass * 9.81)
             } else {
                 Vector3::zeros()
             };
@@ -353,7 +357,7 @@ impl TrialScene {
                 out.steps = steps;
                 out.sim_time_s = data.ffi().time;
                 let oz = data.xpos()[ids.object_body];
-                out.lift_m = (Vector3::from(oz) - Vector3::from(object_start)).dot(&UP);
+                out.lift_m = (Vector3::from(oz) - Vector3::from(object_start)).dot(&up);
                 return out;
             }};
         }
@@ -402,7 +406,7 @@ impl TrialScene {
         support(data, false);
         let held_at = self.object_in_palm(data);
         let lifted = Isometry3::from_parts(
-            Translation3::from(object_from_grasp.translation.vector + UP * t.lift_height_m),
+            Translation3::from(object_from_grasp.translation.vector + up * t.lift_height_m),
             object_from_grasp.rotation,
         );
         let n_lift = (t.lift_time_s / dt).ceil().max(1.0) as u32;
@@ -458,7 +462,7 @@ impl TrialScene {
         out.steps = steps;
         out.sim_time_s = data.ffi().time;
         let oz = data.xpos()[ids.object_body];
-        out.lift_m = (Vector3::from(oz) - Vector3::from(object_start)).dot(&UP);
+        out.lift_m = (Vector3::from(oz) - Vector3::from(object_start)).dot(&up);
         let (touch, _) = self.contacts(data);
         out.finger_contacts = touch.iter().filter(|&&b| b).count() as u8;
         if touch[0] && touch[1] && out.lift_m >= LIFTED_SHARE * t.lift_height_m {

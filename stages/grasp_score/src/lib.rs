@@ -6,7 +6,8 @@
 //! * [`model`]: the network, BCE with logits and an Adam trainer on candle;
 //! * [`checkpoint`]: safetensors + JSON checkpoints with the gripper and dataset fingerprint;
 //! * [`scorer`]: a loaded model scoring candidates on a cloud;
-//! * [`metrics`]: accuracy, precision, recall, AUC, top-1 success per group.
+//! * [`metrics`]: accuracy, precision, recall, AUC, top-1 success per group;
+//! * [`params`]: the `[grasp_score]` manifest section.
 //!
 //! This crate knows nothing of Parquet or build folders: the pipeline (`langshape
 //! train-scorer`) reads grasps, labels and clouds and hands crops in.
@@ -15,6 +16,7 @@ pub mod checkpoint;
 pub mod crop;
 pub mod metrics;
 pub mod model;
+pub mod params;
 pub mod sampling;
 pub mod scorer;
 
@@ -24,6 +26,7 @@ pub use metrics::{ScoreMetrics, score_metrics};
 pub use model::{
     EncoderKind, SaLevel, ScorerBatch, ScorerConfig, ScorerModel, Trainer, bce_with_logits,
 };
+pub use params::ScorerParams;
 pub use scorer::{SCORE_BATCH, Scorer, crop_seed};
 
 /// Errors of the grasp-score crate.

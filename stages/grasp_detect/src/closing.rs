@@ -1,0 +1,349 @@
+//! The closing-region sampler (GPD / PointNetGPD style): a grasp is a hand pose whose closing
+//! region holds cloud points and whose boxes hold none, so one observed side of a part is
+//! enough; the contacts are the outermost points between the fingers.
+
+use langshape_geometry::frames::rotation_from_axes;
+use langshape_geometry::{Pose, Rng};
+use nalgebra::{Point3, Translation3};
+
+use crate::detect::{Task, in_cone, perpendicular};
+use crate::normals::p64;
+use crate::{Candidate, CloudScene, Detection};
+
+/// The points of one candidate hand orientation, in seed-centred grasp axes: (index, x, y,
+/// z) with x along the approach, y the closing axis.
+struct Local {
+    idx: u32,
+    g: [f64; 3],
+}
+
+/// A hand pose of one trial whose closing region fits: `step` counts from the deepest.
+struct HandPose {
+    step: u32,
+    k: u32,
+    angle: f64,
+    depth: f64,
+    y: nalgebra::Vector3<f64>,
+    z: nalgebra::Vector3<f64>,
+    crop: Crop,
+}
+
+/// What a closing region holds: the outermost points along y and how many points lie
+/// `min_hold_depth_m` or more behind the bite line (where the pads hold; near the
+/// fingertips they only graze).
+struct Crop {
+    held: u32,
+    min_y: f64,
+    max_y: f64,
+    at_min: u32,
+    at_max: u32,
+}
+
+/// The box between the fingers at full opening, in grasp axes, and the hold line.
+struct ClosingBox {
+    x_lo: f64,
+    x_hi: f64,
+    half_y: f64,
+    half_z: f64,
+    hold_x: f64,
+}
+
+fn crop(local: &[Local], depth_m: f64, b: &ClosingBox) -> Crop {
+    let mut c = Crop {
+        held: 0,
+        min_y: f64::INFINITY,
+        max_y: f64::NEG_INFINITY,
+        at_min: 0,
+        at_max: 0,
+    };
+    for p in local {
+        // Pushing the hand `depth_m` along x moves every point back by as much in grasp x.
+        let x = p.g[0] - depth_m;
+        if x < b.x_lo || x > b.x_hi || p.g[1].abs() > b.half_y || p.g[2].abs() > b.half_z {
+            continue;
+        }
+        if x <= b.hold_x {
+            c.held += 1;
+        }
+        if p.g[1] < c.min_y {
+            c.min_y = p.g[1];
+            c.at_min = p.idx;
+        }
+        if p.g[1] > c.max_y {
+            c.max_y = p.g[1];
+            c.at_max = p.idx;
+        }
+    }
+    c
+}
+
+impl CloudScene<'_> {
+    /// Closing-region sampling; see [`crate::Sampler::ClosingRegion`]. Each trial draws a seed
+    /// in the region and an approach within `approach_tilt_rad` of its inward normal, then
+    /// turns the jaw axis about the approach through `approach_angles` evenly spaced angles
+    /// (from a random start; half a turn, as the jaw is symmetric) and, for each, pushes the
+    /// hand from its deepest position out in `depth_step_m` steps. Of the poses that hold at
+    /// least `min_closing_points` points between the pads, fit the jaw around them (with the
+    /// pre-grasp clearance) and have both contacts in the region, the deepest (then the one
+    /// holding most points) with no cloud point in its swept boxes and every corner above
+    /// the table is the trial's candidate.
+    pub(crate) fn detect_closing_region(
+        &self,
+        task: &Task<'_>,
+        rng: &mut Rng,
+        out: &mut Detection,
+    ) {
+        let Task {
+            eligible,
+            seeds,
+            gripper,
+            params,
+            world_from_cloud,
+        } = *task;
+        let max_open = gripper.max_opening_m;
+        // The closing region in grasp axes: the fingers' extent along x and z, the full
+        // opening along y.
+        let half_y = 0.5 * max_open;
+        let half_z = 0.5 * gripper.finger_width_m;
+        let closing_box = ClosingBox {
+            x_lo: gripper.finger_bite_m - gripper.finger_length_m,
+            x_hi: gripper.finger_bite_m,
+            half_y,
+            half_z,
+            hold_x: -params.min_hold_depth_m,
+        };
+        // Deepest: the seed at the fingers' base; shallowest: at the fingertips.
+        let deepest = gripper.finger_length_m - gripper.finger_bite_m;
+        let steps = (gripper.finger_length_m / params.depth_step_m).floor() as u32;
+        // Points farther than this from the seed cannot enter the closing region at any depth.
+        let reach = deepest + gripper.finger_length_m + (half_y * half_y + half_z * half_z).sqrt();
+        let reach2 = reach * reach;
+        let n_angles = params.approach_angles as usize;
+        let target = params.max_candidates as usize;
+        let tilt_cos = params.approach_tilt_rad.cos();
+        let mut near: Vec<u32> = Vec::new();
+        let mut local: Vec<Local> = Vec::new();
+        let mut poses: Vec<HandPose> = Vec::new();
+        let rej = &mut out.rejected;
+        while out.trials < params.max_trials && out.candidates.len() < target {
+            out.trials += 1;
+            let ia = seeds[rng.below(seeds.len() as u64) as usize];
+            let a = p64(&self.points[ia]);
+            let x = in_cone(&-self.normals[ia], tilt_cos, rng).normalize();
+            let y0 = perpendicular(&x);
+            let z0 = x.cross(&y0);
+            near.clear();
+            near.extend(
+                self.points
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, q)| (p64(q) - a).norm_squared() <= reach2)
+                    .map(|(j, _)| j as u32),
+            );
+            let start = rng.below(n_angles as u64) as usize;
+            // Every (jaw angle, depth) whose closing region fits, then the deepest (most
+            // points held on a tie) that is free of the cloud and the table: the hand
+            // pushed in as far as it goes, GPD's rule, over all jaw angles.
+            poses.clear();
+            for k in 0..n_angles {
+                let angle =
+                    ((start + k) % n_angles) as f64 * std::f64::consts::PI / n_angles as f64;
+                let y = y0 * angle.cos() + z0 * angle.sin();
+                let z = x.cross(&y);
+                local.clear();
+                local.extend(near.iter().map(|&j| {
+                    let d = p64(&self.points[j as usize]) - a;
+                    Local {
+                        idx: j,
+                        g: [d.dot(&x), d.dot(&y), d.dot(&z)],
+                    }
+                }));
+                for s in 0..=steps {
+                    let depth = deepest - s as f64 * params.depth_step_m;
+                    let c = crop(&local, depth, &closing_box);
+                    if c.held < params.min_closing_points {
+                        rej.sparse_closing_region += 1;
+                        continue;
+                    }
+                    let width = c.max_y - c.min_y;
+                    if width + 2.0 * params.pregrasp_clearance_m > max_open {
+                        rej.too_wide += 1;
+                        continue;
+                    }
+                    if width < params.min_width_m {
+                        rej.sparse_closing_region += 1;
+                        continue;
+                    }
+                    if !(eligible[c.at_min as usize] && eligible[c.at_max as usize]) {
+                        rej.contact_outside_region += 1;
+                        continue;
+                    }
+                    poses.push(HandPose {
+                        step: s,
+                        k: k as u32,
+                        angle,
+                        depth,
+                        y,
+                        z,
+                        crop: c,
+                    });
+                }
+            }
+            // Deepest first, then most points held, then the angle order: a total order, so
+            // the pick does not depend on the sort's stability.
+            poses.sort_by(|p, q| {
+                p.step
+                    .cmp(&q.step)
+                    .then(q.crop.held.cmp(&p.crop.held))
+                    .then(p.k.cmp(&q.k))
+            });
+            let mut kept = false;
+            for p in &poses {
+                let c = &p.crop;
+                let width = c.max_y - c.min_y;
+                let centre = a + x * p.depth + p.y * (0.5 * (c.min_y + c.max_y));
+                let cloud_from_grasp = Pose::from_parts(
+                    Translation3::from(centre.coords),
+                    rotation_from_axes(x, p.y, p.z),
+                );
+                let open = (width + 2.0 * params.pregrasp_clearance_m).min(max_open);
+                let boxes = gripper
+                    .boxes(open)
+                    .map(|bx| bx.swept_back(params.approach_distance_m));
+                if !Self::above_table(
+                    world_from_cloud,
+                    &cloud_from_grasp,
+                    &boxes,
+                    params.table_clearance_m,
+                ) {
+                    rej.approach_below_table += 1;
+                    continue;
+                }
+                if self.boxes_hit_cloud(&cloud_from_grasp, &boxes) {
+                    rej.approach_collides += 1;
+                    continue;
+                }
+                let (ib_a, ib_b) = (c.at_min as usize, c.at_max as usize);
+                let pa = p64(&self.points[ib_a]);
+                let pb = p64(&self.points[ib_b]);
+                let (na, nb) = (self.normals[ib_a], self.normals[ib_b]);
+                out.candidates.push(Candidate {
+                    cloud_from_grasp,
+                    width_m: width,
+                    open_width_m: open,
+                    contact_a: ib_a,
+                    contact_b: ib_b,
+                    contact_a_m: point_array(&pa),
+                    contact_b_m: point_array(&pb),
+                    normal_a: [na.x, na.y, na.z],
+                    normal_b: [nb.x, nb.y, nb.z],
+                    approach_angle_rad: p.angle,
+                    trial: out.trials,
+                });
+                kept = true;
+                break;
+            }
+            if !kept {
+                rej.no_free_approach += 1;
+            }
+        }
+    }
+}
+
+fn point_array(p: &Point3<f64>) -> [f64; 3] {
+    [p.x, p.y, p.z]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{DetectParams, Sampler};
+    use langshape_geometry::gripper::GripperConfig;
+    use nalgebra::Vector3;
+
+    /// The faces of a 4 cm cube (centred on the origin, 2 mm grid) that a camera at
+    /// `EYE` sees: +x and +z; the far sides are not observed, as in a partial view.
+    const EYE: [f64; 3] = [0.4, 0.1, 0.3];
+
+    fn single_view_cube() -> Vec<[f32; 3]> {
+        let n = 20;
+        let h = 0.02f32;
+        let s = 2.0 * h / n as f32;
+        let mut pts = Vec::new();
+        for i in 0..=n {
+            for j in 0..=n {
+                for k in 0..=n {
+                    if i == n || k == n {
+                        pts.push([-h + i as f32 * s, -h + j as f32 * s, -h + k as f32 * s]);
+                    }
+                }
+            }
+        }
+        pts
+    }
+
+    fn detect(sampler: Sampler, region: Option<&[bool]>, seed: u64) -> Detection {
+        let pts = single_view_cube();
+        let params = DetectParams {
+            sampler,
+            ..DetectParams::default()
+        };
+        let scene = CloudScene::new(&pts, &params, Some(EYE)).unwrap();
+        scene
+            .detect(
+                region,
+                &GripperConfig::default(),
+                &params,
+                None,
+                &mut Rng::from_u64(seed),
+            )
+            .unwrap()
+    }
+
+    #[test]
+    fn a_single_view_yields_grasps_where_the_antipodal_sampler_finds_no_far_contact() {
+        let closing = detect(Sampler::ClosingRegion, None, 4);
+        assert_eq!(closing.candidates.len(), 20, "{:?}", closing.rejected);
+        assert!(closing.trials < 60, "{} trials", closing.trials);
+        let antipodal = detect(Sampler::Antipodal, None, 4);
+        assert!(
+            antipodal.candidates.len() < closing.candidates.len() / 2,
+            "antipodal {} vs closing {}",
+            antipodal.candidates.len(),
+            closing.candidates.len()
+        );
+        let pts = single_view_cube();
+        let params = DetectParams::default();
+        let scene = CloudScene::new(&pts, &params, Some(EYE)).unwrap();
+        let gripper = GripperConfig::default();
+        for c in &closing.candidates {
+            // The jaw fits around the points with the clearance on both sides.
+            assert!(c.width_m + 2.0 * params.pregrasp_clearance_m <= gripper.max_opening_m);
+            assert!(c.width_m >= params.min_width_m, "{}", c.width_m);
+            assert!(c.open_width_m <= gripper.max_opening_m);
+            assert!(!scene.boxes_hit_cloud(&c.cloud_from_grasp, &gripper.boxes(c.open_width_m)));
+            // The contacts are the outermost points along the closing axis, at the jaw's
+            // half width either side of the grasp origin.
+            let y = c.closing_axis();
+            let o = c.cloud_from_grasp.translation.vector;
+            let ya = (Vector3::from(c.contact_a_m) - o).dot(&y);
+            let yb = (Vector3::from(c.contact_b_m) - o).dot(&y);
+            assert!((ya + 0.5 * c.width_m).abs() < 1e-9 && (yb - 0.5 * c.width_m).abs() < 1e-9);
+        }
+        assert_eq!(detect(Sampler::ClosingRegion, None, 4), closing);
+    }
+
+    #[test]
+    fn closing_region_contacts_lie_in_the_grounded_region() {
+        let pts = single_view_cube();
+        let region: Vec<bool> = pts.iter().map(|p| p[1] < 0.0).collect();
+        let d = detect(Sampler::ClosingRegion, Some(&region), 8);
+        assert!(!d.candidates.is_empty(), "{:?}", d.rejected);
+        assert!(d.rejected.contact_outside_region > 0);
+        for c in &d.candidates {
+            for p in [c.contact_a_m, c.contact_b_m] {
+                assert!(p[1] <= 0.0041, "contact {p:?} outside the region");
+            }
+        }
+    }
+}
