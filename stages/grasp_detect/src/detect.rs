@@ -1,6 +1,7 @@
-//! Region-constrained antipodal sampling on an observed cloud: seed point, closing axis in
-//! the friction cone, far contact on the closing line among the cloud's points, jaw width,
-//! gripper boxes against the cloud, the table plane.
+//! The observed cloud a detector samples on (normals, the region's eligible points, the
+//! gripper boxes against the cloud, the table plane), the sampler dispatch, and the
+//! region-constrained antipodal sampler: seed point, closing axis in the friction cone, far
+//! contact on the closing line among the cloud's points, jaw width.
 
 use kiddo::SquaredEuclidean;
 use langshape_geometry::frames::{pose_to_row_major, rotation_from_axes};

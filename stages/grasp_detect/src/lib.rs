@@ -3,11 +3,13 @@
 //!
 //! Pure domain code: a cloud (metres, any frame; the dataset's clouds are in the object
 //! frame), an optional region mask from a grounding model and a gripper in, grasp candidates
-//! out. Normals come from PCA over k nearest neighbours (kiddo k-d tree); each sampling trial
-//! draws a seed point of the region, a closing axis within the friction cone around its
-//! inward normal, finds the opposite surface point on that line among the cloud's points,
-//! and keeps the grasp when the jaw fits, the far contact is in the region too, no cloud point
-//! lies inside the gripper's finger and palm boxes (swept along the final approach), and the
+//! out. Normals come from PCA over k nearest neighbours (kiddo k-d tree). Two samplers
+//! ([`Sampler`]): the closing-region one (GPD / PointNetGPD: approach along a seed's inward
+//! normal, the hand pushed in as deep as it goes free, the contacts the outermost points
+//! between the pads; one observed side suffices) and the antipodal one (an axis in the
+//! friction cone, the far contact on the closing line among the cloud's points; needs both
+//! sides). Either keeps a grasp only when its contacts are in the region, no cloud point lies
+//! inside the gripper's finger and palm boxes (swept along the final approach) and the
 //! gripper stays above the table. Sampling stops at `max_trials` (150) or `max_candidates`
 //! (20), the paper's rule. A scorer ([`GraspScorer`]) ranks candidates; selection is the
 //! highest score or a random candidate.

@@ -523,9 +523,9 @@ fn wedge() -> Mesh {
     m
 }
 
-/// Regression (the part-grounded benchmark on partial views lifted 2 objects in 100): a
-/// top-down grasp that squeezes an object towards the table pushed it, in a scene without a
-/// table, down and out of the jaw. On the table the object cannot go down.
+/// Regression (benchmark trials of a view's grasps ran in the labels' table-less scene): a
+/// top-down grasp that squeezes a part widening downwards pushed the object down and out of
+/// the jaw ("missed", the object moved centimetres) where the view's table holds it.
 #[test]
 fn top_down_squeeze_towards_the_table_does_not_push_the_object_through_it() {
     let params = LabelParams::default();
