@@ -1010,20 +1010,11 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             if max_examples.is_some() {
                 p.max_examples_per_epoch = max_examples;
             }
-            p.validate()
-                .map_err(|e| anyhow::anyhow!("train-scorer: {e}"))?;
             let out = out.unwrap_or_else(|| langshape::scorer::default_out(&dir, &p.split_mode));
             let r = langshape::scorer::train(&langshape::scorer::TrainScorerOptions {
                 dir,
                 out: out.clone(),
-                split_mode: p.split_mode.parse()?,
-                epochs: p.epochs,
-                batch_size: p.batch_size,
-                learning_rate: p.learning_rate,
-                seed: p.seed,
-                encoder: p.encoder,
-                num_points: p.num_points,
-                max_examples: p.max_examples_per_epoch,
+                params: p,
             })?;
             langshape::outln!(
                 "{} split: {}",

@@ -254,16 +254,8 @@ pub fn evaluate(model: &ScorerModel, data: &ScorerExamples) -> Result<ScoreMetri
 pub struct TrainScorerOptions {
     pub dir: PathBuf,
     pub out: PathBuf,
-    pub split_mode: SplitMode,
-    pub epochs: u32,
-    pub batch_size: usize,
-    pub learning_rate: f64,
-    pub seed: u64,
-    /// Network of a fresh model (a resumed one keeps its checkpoint's).
-    pub encoder: EncoderKind,
-    pub num_points: usize,
-    /// Cap on training examples per epoch (a quick run on a big build).
-    pub max_examples: Option<usize>,
+    /// `[grasp_score]` with the flags applied (validated by `train`).
+    pub params: langshape_grasp_score::ScorerParams,
 }
 
 /// `train-scorer INPUT`: INPUT is a manifest (the build folder is `data`, default
@@ -313,6 +305,10 @@ fn split_name(m: SplitMode) -> &'static str {
 /// `langshape train-scorer`: trains on the train split, reports validation metrics per epoch,
 /// checkpoints into `out` after every epoch and resumes from it (same dataset only).
 pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
+    let p = &opts.params;
+    p.validate()
+        .map_err(|e| anyhow::anyhow!("train-scorer: grasp_score.{e}"))?;
+    let split_mode: SplitMode = p.split_mode.parse()?;
     let fingerprint = dataset_fingerprint(&opts.dir)?;
     let gripper = dataset_gripper(&opts.dir)?;
     let meta_path = opts.out.join(langshape_grasp_score::checkpoint::META_FILE);
@@ -334,7 +330,7 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
                 opts.dir.display()
             );
         }
-        if model.config.encoder != opts.encoder || model.config.num_points != opts.num_points {
+        if model.config.encoder != p.encoder || model.config.num_points != p.num_points {
             eprintln!(
                 "note: resuming keeps the checkpoint's network ({:?}, {} points)",
                 model.config.encoder, model.config.num_points
@@ -348,20 +344,15 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         );
         (model, meta.epoch, meta.step)
     } else {
-        let mut config = ScorerConfig::new(opts.encoder);
-        config.num_points = opts.num_points;
-        config.seed = opts.seed;
+        let mut config = ScorerConfig::new(p.encoder);
+        config.num_points = p.num_points;
+        config.seed = p.seed;
         (ScorerModel::new(config, &candle_core::Device::Cpu)?, 0, 0)
     };
     let (num_points, data_seed) = (model.config.num_points, model.config.seed);
     let load = |split: &str| {
         load_scorer_examples(
-            &opts.dir,
-            opts.split_mode,
-            split,
-            &gripper,
-            num_points,
-            data_seed,
+            &opts.dir, split_mode, split, &gripper, num_points, data_seed,
         )
     };
     let train_data = load("train")?;
@@ -370,7 +361,7 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         bail!(
             "{}: no labelled grasps with a non-empty crop in the {} train split ({} unlabelled, {} empty)",
             opts.dir.display(),
-            split_name(opts.split_mode),
+            split_name(split_mode),
             train_data.unlabelled,
             train_data.skipped_empty
         );
@@ -391,29 +382,29 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         inside[inside.len() / 2],
         val_data.examples.len()
     );
-    let mut trainer = Trainer::new(model, opts.learning_rate)?;
+    let mut trainer = Trainer::new(model, p.learning_rate)?;
     let (mut trained, mut seconds) = (0usize, 0.0f64);
     let training_json = |epoch_metrics: Option<&ScoreMetrics>| {
         serde_json::json!({
-            "split_mode": split_name(opts.split_mode),
-            "batch_size": opts.batch_size,
-            "learning_rate": opts.learning_rate,
-            "epochs": opts.epochs,
-            "max_examples": opts.max_examples,
+            "split_mode": split_name(split_mode),
+            "batch_size": p.batch_size,
+            "learning_rate": p.learning_rate,
+            "epochs": p.epochs,
+            "max_examples": p.max_examples_per_epoch,
             "val": epoch_metrics,
         })
     };
-    for epoch in start_epoch..opts.epochs {
+    for epoch in start_epoch..p.epochs {
         let mut order: Vec<&ScorerExample> = train_data.examples.iter().collect();
         Rng::from_u64(data_seed ^ u64::from(epoch).wrapping_mul(0x9E37_79B9_7F4A_7C15))
             .shuffle(&mut order);
-        if let Some(m) = opts.max_examples {
+        if let Some(m) = p.max_examples_per_epoch {
             order.truncate(m);
         }
         let bar = indicatif::ProgressBar::new(order.len() as u64);
         let (mut loss_sum, mut batches) = (0.0f64, 0u32);
         let started = std::time::Instant::now();
-        for chunk in order.chunks(opts.batch_size.max(1)) {
+        for chunk in order.chunks(p.batch_size.max(1)) {
             let crops: Vec<&GraspCrop> = chunk.iter().map(|e| &e.crop).collect();
             let labels: Vec<bool> = chunk.iter().map(|e| e.success).collect();
             let batch = ScorerBatch::new(
@@ -441,7 +432,7 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         eprintln!(
             "epoch {}/{}: mean loss {:.4}, {:.0} examples/s{}",
             epoch + 1,
-            opts.epochs,
+            p.epochs,
             loss_sum / f64::from(batches.max(1)),
             order.len() as f64 / elapsed.max(1e-9),
             val.as_ref().map_or(String::new(), |v| format!(
@@ -468,9 +459,9 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
     };
     Ok(TrainScorerReport {
         dataset_fingerprint: fingerprint,
-        split_mode: split_name(opts.split_mode).to_owned(),
+        split_mode: split_name(split_mode).to_owned(),
         encoder: trainer.model.config.encoder,
-        epochs_done: opts.epochs.max(start_epoch),
+        epochs_done: p.epochs.max(start_epoch),
         steps_done: step,
         train_examples: train_data.examples.len(),
         train_skipped_empty: train_data.skipped_empty,
