@@ -472,7 +472,10 @@ enum Command {
     /// one_best_part), the chosen grasp executed with the MuJoCo trial; part-agnostic and
     /// part-specific success, relative increase, trial cost, beside the paper's figures.
     ///
-    /// Example:  langshape benchmark-grasping build/medium --split-mode part_wise --json bench.json
+    /// Examples: langshape benchmark-grasping build/medium --split-mode part_wise --json bench.json
+    ///           langshape benchmark-grasping manifests/grounding.toml \
+    ///               --grounding build/grounding-models/langpartgpd-part_wise/best \
+    ///               --scorer build/grounding-models/scorer-part_wise
     #[command(verbatim_doc_comment)]
     BenchmarkGrasping {
         /// A manifest (its build folder is --data, default build/<build.name>) or a finished
