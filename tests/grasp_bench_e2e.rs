@@ -273,6 +273,61 @@ fn grasp_detects_on_a_cloud_row_with_the_oracle_region_or_globally() {
     assert!(text.contains("LangPartGPD grounding model"), "{text}");
     assert!(text.contains("PointNetGPD scorer"), "{text}");
     assert!(!text.contains("ORACLE"), "{text}");
+
+    // A sensor's cloud as an ASCII PLY file (a partial view's points): the same models, the
+    // sensor position from --viewpoint; no labels, so no ORACLE region and no --row.
+    let clouds = support::read_rows(
+        &build,
+        "clouds",
+        langshape_schema::tables::clouds_from_batch,
+    );
+    let view = clouds
+        .iter()
+        .find(|c| c.kind == langshape_schema::CloudKind::Partial)
+        .unwrap();
+    let mut ply = format!(
+        "ply\nformat ascii 1.0\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nend_header\n",
+        view.points.len()
+    );
+    for p in &view.points {
+        ply.push_str(&format!("{} {} {}\n", p[0], p[1], p[2]));
+    }
+    let ply_path = tmp.path().join("scan.ply");
+    std::fs::write(&ply_path, ply).unwrap();
+    let (ply, pj) = (ply_path.to_str().unwrap(), tmp.path().join("scan.json"));
+    // Whether the barely trained model's region holds a grasp is not the point here (the
+    // command exits 1 then, after writing the JSON).
+    let out = support::langshape(&[
+        "grasp",
+        "--cloud",
+        ply,
+        "--viewpoint",
+        "-0.2,0.3,0.4",
+        "--query",
+        "hold the knife by its handle",
+        "--grounding",
+        g.to_str().unwrap(),
+        "--json",
+        pj.to_str().unwrap(),
+    ]);
+    let text = support::stdout_and_stderr(&out);
+    assert!(text.contains("grounded by LangPartGPD"), "{text}");
+    let r: Value = serde_json::from_slice(&std::fs::read(&pj).unwrap()).unwrap();
+    assert_eq!(r["object_id"], "scan.ply");
+    assert_eq!(u(&r["points"]), view.points.len() as u64);
+    assert_eq!(r["build_cloud"], false);
+    // Globally, the closing-region sampler finds a grasp on the one observed side.
+    let out = support::ok(&["grasp", "--cloud", ply, "--viewpoint", "-0.2,0.3,0.4"]);
+    assert!(
+        out.contains("the cloud's frame") && out.contains("width_m"),
+        "{out}"
+    );
+    let err = support::err(&["grasp", "--cloud", ply, "--query", "the handle"]);
+    assert!(err.contains("pass --grounding"), "{err}");
+    let err = support::err(&["grasp", "--cloud", ply, "--row", "3"]);
+    assert!(err.contains("drop --row"), "{err}");
+    let err = support::err(&["grasp", "--cloud", ply, "--viewpoint", "1,2"]);
+    assert!(err.contains("X,Y,Z"), "{err}");
     let err = support::err(&[
         "grasp",
         "--cloud",

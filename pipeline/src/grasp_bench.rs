@@ -133,6 +133,30 @@ pub fn load_grounder(dir: &Path) -> Result<Grounding> {
     })
 }
 
+/// A sensor's cloud as a clouds-table row without a view: its points, no labels, no camera,
+/// no placement (the file name stands for the object).
+fn external_record(path: &Path) -> Result<CloudRecord> {
+    let c = crate::ground::read_cloud(path, None)?;
+    Ok(CloudRecord {
+        object_id: path
+            .file_name()
+            .map_or_else(|| "cloud".to_owned(), |n| n.to_string_lossy().into_owned()),
+        category: String::new(),
+        observation: 0,
+        kind: CloudKind::Partial,
+        placement: None,
+        viewpoint: None,
+        points: c.points_m,
+        normals: Vec::new(),
+        labels: Vec::new(),
+        face_index: Vec::new(),
+        hit_count: 0,
+        world_from_object: None,
+        world_from_camera: None,
+        intrinsics: None,
+    })
+}
+
 /// A grounded region smaller than this falls back to the model's most probable points.
 const MIN_REGION_POINTS: usize = 32;
 
@@ -254,6 +278,9 @@ pub struct GraspRequest {
     pub seed: u64,
     /// Overrides the build manifest's `grasp_detect.sampler`.
     pub sampler: Option<Sampler>,
+    /// The sensor's position in the cloud's frame (normals face it, approaches come from
+    /// it); default: a clouds row's camera, else normals face away from the centroid.
+    pub viewpoint_m: Option<[f64; 3]>,
 }
 
 /// The chosen grasp, in the cloud frame.
@@ -307,30 +334,64 @@ pub struct GraspReport {
     /// Why the other trials were turned down.
     pub rejected: langshape_grasp_detect::Rejections,
     pub best: Option<ChosenGrasp>,
+    /// The cloud is a build's clouds row (object frame), not a PLY / NPY file.
+    pub build_cloud: bool,
 }
 
-/// `langshape grasp`: detection on one cloud row.
+/// `langshape grasp`: detection on one cloud: a row of a build's `clouds` table (its view's
+/// camera and table known), or a PLY / NPY file (a sensor's cloud: `viewpoint_m` if given,
+/// no table, no ground truth, so a query needs `--grounding`).
 pub fn grasp(req: &GraspRequest) -> Result<GraspReport> {
-    let batch = read_parquet(&req.cloud)?;
-    let rows = langshape_schema::tables::clouds_from_batch(&batch)
-        .with_context(|| format!("{}: not a clouds table", req.cloud.display()))?;
-    let n_rows = rows.len();
-    let cloud = rows.into_iter().nth(req.row).with_context(|| {
-        format!(
-            "{}: --row {} is out of range (the file has {n_rows} rows, 0..{})",
-            req.cloud.display(),
-            req.row,
-            n_rows.saturating_sub(1)
-        )
-    })?;
-    let build_dir = req
+    let is_table = req
         .cloud
-        .parent()
-        .and_then(Path::parent)
-        .map(Path::to_path_buf);
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("parquet"));
+    let (cloud, build_dir) = if is_table {
+        let batch = read_parquet(&req.cloud)?;
+        let rows = langshape_schema::tables::clouds_from_batch(&batch)
+            .with_context(|| format!("{}: not a clouds table", req.cloud.display()))?;
+        let n_rows = rows.len();
+        let cloud = rows.into_iter().nth(req.row).with_context(|| {
+            format!(
+                "{}: --row {} is out of range (the file has {n_rows} rows, 0..{})",
+                req.cloud.display(),
+                req.row,
+                n_rows.saturating_sub(1)
+            )
+        })?;
+        let dir = req
+            .cloud
+            .parent()
+            .and_then(Path::parent)
+            .map(Path::to_path_buf);
+        (cloud, dir)
+    } else {
+        if req.row != 0 {
+            bail!(
+                "{}: --row picks a row of a build's clouds table; a PLY / NPY file is one cloud (drop --row)",
+                req.cloud.display()
+            );
+        }
+        if req.query.is_some() && req.grounding.is_none() {
+            bail!(
+                "{}: a PLY / NPY cloud has no ground-truth labels for the ORACLE region; pass --grounding DIR (a train-grounding model) with --query",
+                req.cloud.display()
+            );
+        }
+        if req.preview.is_some() {
+            bail!(
+                "{}: --preview draws a build's clouds (category, camera); write --json and view the grasp elsewhere",
+                req.cloud.display()
+            );
+        }
+        (external_record(&req.cloud)?, None)
+    };
     let gripper = build_gripper(build_dir.as_deref());
     let params = detect_params(build_dir.as_deref(), req.sampler);
-    let (viewpoint, world_from_object) = view_frames(&cloud);
+    let (viewpoint, world_from_object) = match req.viewpoint_m {
+        Some(v) => (Some(v), view_frames(&cloud).1),
+        None => view_frames(&cloud),
+    };
     let scene = CloudScene::new(&cloud.points, &params, viewpoint)
         .with_context(|| format!("{} row {}", req.cloud.display(), req.row))?;
     let (region, region_text, part_labels) = match (&req.query, &req.grounding) {
@@ -428,6 +489,7 @@ pub fn grasp(req: &GraspRequest) -> Result<GraspReport> {
         cap_reached: det.cap_reached,
         rejected: det.rejected,
         best,
+        build_cloud: is_table,
     })
 }
 
@@ -538,22 +600,44 @@ pub fn print_grasp(r: &GraspReport) {
         }
     );
     let j = &r.rejected;
+    // Only the counters the sampler can raise, so a line reads as that sampler's.
+    let reasons = [
+        ("no far contact", j.no_far_contact),
+        ("far contact outside region", j.far_outside_region),
+        ("outside cone", j.outside_cone),
+        ("too few points between the pads", j.sparse_closing_region),
+        ("contact outside region", j.contact_outside_region),
+        ("too wide", j.too_wide),
+        ("no free approach", j.no_free_approach),
+        ("poses colliding", j.approach_collides),
+        ("poses below the table", j.approach_below_table),
+    ];
+    let listed: Vec<String> = reasons
+        .iter()
+        .filter(|(_, n)| *n > 0)
+        .map(|(what, n)| format!("{what} {n}"))
+        .collect();
     crate::outln!(
-        "  rejected: no far contact {}, far contact outside region {}, too wide {}, outside cone {}, no free approach {} (approaches colliding {}, below the table {})",
-        j.no_far_contact,
-        j.far_outside_region,
-        j.too_wide,
-        j.outside_cone,
-        j.no_free_approach,
-        j.approach_collides,
-        j.approach_below_table
+        "  rejected: {}",
+        if listed.is_empty() {
+            "none".to_owned()
+        } else {
+            listed.join(", ")
+        }
     );
     crate::outln!("selection: {}", r.selection);
     match &r.best {
         None => crate::outln!("no grasp candidate found"),
         Some(b) => {
             let v = |a: &[f64; 3]| format!("[{:.4}, {:.4}, {:.4}]", a[0], a[1], a[2]);
-            crate::outln!("best grasp (cloud frame = object frame, metres):");
+            crate::outln!(
+                "best grasp ({}, metres):",
+                if r.build_cloud {
+                    "cloud frame = object frame"
+                } else {
+                    "the cloud's frame"
+                }
+            );
             crate::outln!("  position_m {}", v(&b.position_m));
             crate::outln!(
                 "  approach (x) {}  closing (y) {}",

@@ -429,17 +429,21 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
-    /// Detect a grasp on one cloud row of a `clouds` Parquet file: ground the query's region,
-    /// sample antipodal candidates on the observed cloud (150 trials or 20 candidates), score
-    /// and select one, print its pose (cloud frame), width and score.
+    /// Detect a grasp on one cloud: ground the query's region, sample candidates on the
+    /// observed cloud (150 trials or 20 candidates), score and select one, print its pose
+    /// (cloud frame), width and score. The cloud is a row of a build's `clouds` Parquet file
+    /// (its camera and table known) or a PLY / NPY file in metres (a sensor's cloud: pass
+    /// --viewpoint, and --grounding for a query).
     ///
     /// Without --grounding the region is an ORACLE (the row's ground-truth labels of the part
     /// the query names); without --query the whole cloud (global sampling); without --scorer
     /// a random candidate (Random-grasp); `--scorer quality` ranks by antipodal quality.
     ///
-    /// Example:  langshape grasp --cloud build/tiny/clouds/shard-00000-of-00004.parquet --row 5 --query "grasp the mug by its handle"
+    /// Examples: langshape grasp --cloud build/tiny/clouds/shard-00000-of-00004.parquet --row 5 --query "grasp the mug by its handle"
+    ///           langshape grasp --cloud scan.ply --viewpoint 0,0,0.6 --query "the mug's handle" --grounding MODEL --scorer SCORER
     #[command(verbatim_doc_comment)]
     Grasp {
+        /// A build's clouds/shard-*.parquet (with --row), or a .ply / .npy cloud (metres).
         #[arg(long)]
         cloud: PathBuf,
         /// Row of the file (0-based; a build's object has 13 rows: 0 full, 1-12 partial).
@@ -453,9 +457,14 @@ enum Command {
         /// A grasp scorer checkpoint folder, or `quality`; default: random selection.
         #[arg(long)]
         scorer: Option<PathBuf>,
-        /// Also draw the cloud and the chosen grasp into this PNG.
+        /// Also draw the cloud and the chosen grasp into this PNG (build clouds only).
         #[arg(long)]
         preview: Option<PathBuf>,
+        /// The sensor's position X,Y,Z in the cloud's frame (metres): normals face it and
+        /// approaches come from its side. Default: a clouds row's camera; else normals face
+        /// away from the cloud's centroid.
+        #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+        viewpoint: Option<[f64; 3]>,
         /// closing_region (GPD-style, works on one partial view) or antipodal (the far
         /// contact must be observed: merged or full clouds); default: the build manifest's
         /// grasp_detect.sampler (closing_region).
@@ -1058,6 +1067,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             preview,
             seed,
             sampler,
+            viewpoint,
             json,
         } => {
             let r = langshape::grasp_bench::grasp(&langshape::grasp_bench::GraspRequest {
@@ -1071,6 +1081,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                 sampler: sampler
                     .map(|s| s.parse().map_err(anyhow::Error::msg))
                     .transpose()?,
+                viewpoint_m: viewpoint,
             })?;
             langshape::grasp_bench::print_grasp(&r);
             if let (Some(p), Some(_)) = (&preview, &r.best) {
@@ -1178,4 +1189,19 @@ fn print_metrics(r: &langshape_grounding::MetricsReport) {
         100.0 * r.object_avg_iou,
         100.0 * r.instance_avg_iou
     );
+}
+
+/// `X,Y,Z` in metres, three finite numbers.
+fn parse_point(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| t.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("`{s}`: {e}; expected X,Y,Z in metres, e.g. 0,0,0.6"))?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([*x, *y, *z]),
+        _ => Err(format!(
+            "`{s}`: expected three finite numbers X,Y,Z in metres, e.g. 0,0,0.6"
+        )),
+    }
 }
