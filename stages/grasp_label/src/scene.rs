@@ -4,7 +4,9 @@
 //! under the palm by MuJoCo's MJCF `<attach>`. Compiled once per object; every trial runs on
 //! its own `MjData`.
 //!
-//! World frame = object frame (metres). The palm is a free body with gravity compensation,
+//! World frame = object frame (metres); gravity along -y, or, in a scene built `on_table`
+//! (the benchmark's trials of a view's grasps), against the normal of the placement's table
+//! plane, which the object rests on. The palm is a free body with gravity compensation,
 //! welded to a mocap target, so it moves with real velocities (a teleported mocap palm has zero
 //! velocity and the fingers slide off); its body frame is the grasp frame (x approach, y
 //! closing axis, origin between the pads).
