@@ -503,36 +503,18 @@ fn write_preview(
     world_from_object: Option<Pose>,
 ) -> Result<()> {
     use langshape_preview::{
-        Camera, Caption, GraspGlyph, GraspTotals, LegendPart, Outcome, PinholeIntrinsics, Scene,
-        Style,
+        Camera, Caption, GraspGlyph, GraspTotals, LegendPart, Outcome, Scene, Style,
     };
     let category = category_by_name(&cloud.category)
         .with_context(|| format!("unknown category `{}`", cloud.category))?;
     let camera = match (
-        cloud.world_from_object,
-        cloud.world_from_camera,
-        cloud.intrinsics,
+        &cloud.world_from_object,
+        &cloud.world_from_camera,
+        &cloud.intrinsics,
     ) {
-        (Some(wo), Some(wc), Some(k)) => Camera::from_recorded(
-            &pose_from_row_major(&wo),
-            &pose_from_row_major(&wc),
-            PinholeIntrinsics {
-                width_px: k.width,
-                height_px: k.height,
-                fx_px: k.fx,
-                fy_px: k.fy,
-                cx_px: k.cx,
-                cy_px: k.cy,
-            },
-        ),
+        (Some(wo), Some(wc), Some(k)) => crate::preview::recorded_camera(wo, wc, k),
         _ => {
-            let (mut min, mut max) = ([f64::MAX; 3], [f64::MIN; 3]);
-            for p in &cloud.points {
-                for k in 0..3 {
-                    min[k] = min[k].min(p[k] as f64);
-                    max[k] = max[k].max(p[k] as f64);
-                }
-            }
+            let (min, max) = crate::preview::bbox(&cloud.points);
             Camera::three_quarter(min, max)
         }
     };

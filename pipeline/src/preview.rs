@@ -468,18 +468,7 @@ pub fn preview(req: &PreviewRequest) -> Result<PreviewReport, PreviewError> {
             let k = cloud.intrinsics.ok_or_else(|| incomplete("intrinsics"))?;
             world_from_object = Some(pose_from_row_major(&wo));
             (
-                Camera::from_recorded(
-                    &pose_from_row_major(&wo),
-                    &pose_from_row_major(&wc),
-                    PinholeIntrinsics {
-                        width_px: k.width,
-                        height_px: k.height,
-                        fx_px: k.fx,
-                        fy_px: k.fy,
-                        cx_px: k.cx,
-                        cy_px: k.cy,
-                    },
-                ),
+                recorded_camera(&wo, &wc, &k),
                 format!(
                     "view {} of {last}: placement {}, camera {}, {} points",
                     req.view,
@@ -524,8 +513,29 @@ pub fn preview(req: &PreviewRequest) -> Result<PreviewReport, PreviewError> {
     })
 }
 
+/// The camera a partial view was rendered with, from its row's recorded poses (row-major)
+/// and intrinsics.
+pub(crate) fn recorded_camera(
+    world_from_object: &[f64; 16],
+    world_from_camera: &[f64; 16],
+    k: &langshape_schema::Intrinsics,
+) -> Camera {
+    Camera::from_recorded(
+        &pose_from_row_major(world_from_object),
+        &pose_from_row_major(world_from_camera),
+        PinholeIntrinsics {
+            width_px: k.width,
+            height_px: k.height,
+            fx_px: k.fx,
+            fy_px: k.fy,
+            cx_px: k.cx,
+            cy_px: k.cy,
+        },
+    )
+}
+
 /// Object-frame bounding box of a cloud, m.
-fn bbox(points: &[[f32; 3]]) -> ([f64; 3], [f64; 3]) {
+pub(crate) fn bbox(points: &[[f32; 3]]) -> ([f64; 3], [f64; 3]) {
     let mut min = [f64::INFINITY; 3];
     let mut max = [f64::NEG_INFINITY; 3];
     for p in points {

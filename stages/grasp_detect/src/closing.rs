@@ -4,11 +4,11 @@
 
 use langshape_geometry::frames::rotation_from_axes;
 use langshape_geometry::{Pose, Rng};
-use nalgebra::{Point3, Translation3};
+use nalgebra::Translation3;
 
 use crate::detect::{Task, in_cone, perpendicular};
 use crate::normals::p64;
-use crate::{Candidate, CloudScene, Detection};
+use crate::{CloudScene, Detection};
 
 /// The points of one candidate hand orientation, in seed-centred grasp axes: (index, x, y,
 /// z) with x along the approach, y the closing axis.
@@ -22,7 +22,6 @@ struct HandPose {
     step: u32,
     k: u32,
     angle: f64,
-    depth: f64,
     y: nalgebra::Vector3<f64>,
     z: nalgebra::Vector3<f64>,
     crop: Crop,
@@ -98,7 +97,7 @@ impl CloudScene<'_> {
             seeds,
             gripper,
             params,
-            world_from_cloud,
+            ..
         } = *task;
         let max_open = gripper.max_opening_m;
         // The closing region in grasp axes: the fingers' extent along x and z, the full
@@ -182,7 +181,6 @@ impl CloudScene<'_> {
                         step: s,
                         k: k as u32,
                         angle,
-                        depth,
                         y,
                         z,
                         crop: c,
@@ -201,45 +199,25 @@ impl CloudScene<'_> {
             for p in &poses {
                 let c = &p.crop;
                 let width = c.max_y - c.min_y;
-                let centre = a + x * p.depth + p.y * (0.5 * (c.min_y + c.max_y));
+                let depth = deepest - p.step as f64 * params.depth_step_m;
+                let centre = a + x * depth + p.y * (0.5 * (c.min_y + c.max_y));
                 let cloud_from_grasp = Pose::from_parts(
                     Translation3::from(centre.coords),
                     rotation_from_axes(x, p.y, p.z),
                 );
                 let open = (width + 2.0 * params.pregrasp_clearance_m).min(max_open);
-                let boxes = gripper
-                    .boxes(open)
-                    .map(|bx| bx.swept_back(params.approach_distance_m));
-                if !Self::above_table(
-                    world_from_cloud,
-                    &cloud_from_grasp,
-                    &boxes,
-                    params.table_clearance_m,
-                ) {
-                    rej.approach_below_table += 1;
+                let boxes = Self::approach_boxes(task, open);
+                if !self.hand_free(&cloud_from_grasp, &boxes, task, rej) {
                     continue;
                 }
-                if self.boxes_hit_cloud(&cloud_from_grasp, &boxes) {
-                    rej.approach_collides += 1;
-                    continue;
-                }
-                let (ib_a, ib_b) = (c.at_min as usize, c.at_max as usize);
-                let pa = p64(&self.points[ib_a]);
-                let pb = p64(&self.points[ib_b]);
-                let (na, nb) = (self.normals[ib_a], self.normals[ib_b]);
-                out.candidates.push(Candidate {
+                out.candidates.push(self.candidate(
                     cloud_from_grasp,
-                    width_m: width,
-                    open_width_m: open,
-                    contact_a: ib_a,
-                    contact_b: ib_b,
-                    contact_a_m: point_array(&pa),
-                    contact_b_m: point_array(&pb),
-                    normal_a: [na.x, na.y, na.z],
-                    normal_b: [nb.x, nb.y, nb.z],
-                    approach_angle_rad: p.angle,
-                    trial: out.trials,
-                });
+                    width,
+                    open,
+                    [c.at_min as usize, c.at_max as usize],
+                    p.angle,
+                    out.trials,
+                ));
                 kept = true;
                 break;
             }
@@ -248,10 +226,6 @@ impl CloudScene<'_> {
             }
         }
     }
-}
-
-fn point_array(p: &Point3<f64>) -> [f64; 3] {
-    [p.x, p.y, p.z]
 }
 
 #[cfg(test)]

@@ -303,6 +303,71 @@ impl<'c> CloudScene<'c> {
         })
     }
 
+    /// The gripper's boxes at jaw opening `open_m`, swept back along the final approach.
+    pub(crate) fn approach_boxes(task: &Task<'_>, open_m: f64) -> [GripperBox; 3] {
+        task.gripper
+            .boxes(open_m)
+            .map(|bx| bx.swept_back(task.params.approach_distance_m))
+    }
+
+    /// Whether the hand's `boxes` at `cloud_from_grasp` stay above the table and hold no
+    /// cloud point; otherwise counts why (the table first: 24 corners, not the cloud).
+    pub(crate) fn hand_free(
+        &self,
+        cloud_from_grasp: &Pose,
+        boxes: &[GripperBox],
+        task: &Task<'_>,
+        rej: &mut Rejections,
+    ) -> bool {
+        if !Self::above_table(
+            task.world_from_cloud,
+            cloud_from_grasp,
+            boxes,
+            task.params.table_clearance_m,
+        ) {
+            rej.approach_below_table += 1;
+            return false;
+        }
+        if self.boxes_hit_cloud(cloud_from_grasp, boxes) {
+            rej.approach_collides += 1;
+            return false;
+        }
+        true
+    }
+
+    /// The candidate with contacts `[a, b]` (cloud indices, left and right finger).
+    pub(crate) fn candidate(
+        &self,
+        cloud_from_grasp: Pose,
+        width_m: f64,
+        open_width_m: f64,
+        [a, b]: [usize; 2],
+        approach_angle_rad: f64,
+        trial: u32,
+    ) -> Candidate {
+        let at = |i: usize| {
+            let p = &self.points[i];
+            [p[0] as f64, p[1] as f64, p[2] as f64]
+        };
+        let normal = |i: usize| {
+            let n = self.normals[i];
+            [n.x, n.y, n.z]
+        };
+        Candidate {
+            cloud_from_grasp,
+            width_m,
+            open_width_m,
+            contact_a: a,
+            contact_b: b,
+            contact_a_m: at(a),
+            contact_b_m: at(b),
+            normal_a: normal(a),
+            normal_b: normal(b),
+            approach_angle_rad,
+            trial,
+        }
+    }
+
     /// Samples candidates in the region (`None`: the whole cloud) with `params.sampler`.
     /// `world_from_cloud`: the table is the plane world z = 0 and the gripper must stay above
     /// it. Deterministic for the state of `rng`.
@@ -349,7 +414,7 @@ impl<'c> CloudScene<'c> {
             seeds,
             gripper,
             params,
-            world_from_cloud,
+            ..
         } = *task;
         let max_open = gripper.max_opening_m;
         let cone_cos = 1.0 / (1.0 + params.friction * params.friction).sqrt();
@@ -418,9 +483,7 @@ impl<'c> CloudScene<'c> {
             }
             let x0 = x0.normalize();
             let z0 = x0.cross(&v);
-            let boxes = gripper
-                .boxes(open)
-                .map(|bx| bx.swept_back(params.approach_distance_m));
+            let boxes = Self::approach_boxes(task, open);
             let start = rng.below(n_angles as u64) as usize;
             let mut kept = false;
             for k in 0..n_angles {
@@ -432,32 +495,17 @@ impl<'c> CloudScene<'c> {
                     Translation3::from(centre.coords),
                     rotation_from_axes(x, v, z),
                 );
-                if self.boxes_hit_cloud(&cloud_from_grasp, &boxes) {
-                    rej.approach_collides += 1;
+                if !self.hand_free(&cloud_from_grasp, &boxes, task, rej) {
                     continue;
                 }
-                if !Self::above_table(
-                    world_from_cloud,
-                    &cloud_from_grasp,
-                    &boxes,
-                    params.table_clearance_m,
-                ) {
-                    rej.approach_below_table += 1;
-                    continue;
-                }
-                out.candidates.push(Candidate {
+                out.candidates.push(self.candidate(
                     cloud_from_grasp,
-                    width_m: width,
-                    open_width_m: open,
-                    contact_a: ia,
-                    contact_b: ib,
-                    contact_a_m: [a.x, a.y, a.z],
-                    contact_b_m: [b.x, b.y, b.z],
-                    normal_a: [n_a.x, n_a.y, n_a.z],
-                    normal_b: [n_b.x, n_b.y, n_b.z],
-                    approach_angle_rad: angle,
-                    trial: out.trials,
-                });
+                    width,
+                    open,
+                    [ia, ib],
+                    angle,
+                    out.trials,
+                ));
                 kept = true;
                 break;
             }
