@@ -205,7 +205,11 @@ impl CloudScene<'_> {
                     Translation3::from(centre.coords),
                     rotation_from_axes(x, p.y, p.z),
                 );
-                let open = (width + 2.0 * params.pregrasp_clearance_m).min(max_open);
+                let open = if params.full_opening {
+                    max_open
+                } else {
+                    (width + 2.0 * params.pregrasp_clearance_m).min(max_open)
+                };
                 let boxes = Self::approach_boxes(task, open);
                 if !self.hand_free(&cloud_from_grasp, &boxes, task, rej) {
                     continue;
@@ -305,6 +309,34 @@ mod tests {
             assert!((ya + 0.5 * c.width_m).abs() < 1e-9 && (yb - 0.5 * c.width_m).abs() < 1e-9);
         }
         assert_eq!(detect(Sampler::ClosingRegion, None, 4), closing);
+    }
+
+    #[test]
+    fn full_opening_checks_and_opens_the_whole_jaw() {
+        let pts = single_view_cube();
+        let params = DetectParams {
+            full_opening: true,
+            ..DetectParams::default()
+        };
+        let gripper = GripperConfig::default();
+        let scene = CloudScene::new(&pts, &params, Some(EYE)).unwrap();
+        let d = scene
+            .detect(None, &gripper, &params, None, &mut Rng::from_u64(4))
+            .unwrap();
+        assert!(!d.candidates.is_empty(), "{:?}", d.rejected);
+        for c in &d.candidates {
+            assert_eq!(c.open_width_m, gripper.max_opening_m);
+            assert!(c.width_m < c.open_width_m);
+            assert!(!scene.boxes_hit_cloud(&c.cloud_from_grasp, &gripper.boxes(c.open_width_m)));
+        }
+        // the narrower default opening is what the flag changes
+        let narrow = detect(Sampler::ClosingRegion, None, 4);
+        assert!(
+            narrow
+                .candidates
+                .iter()
+                .all(|c| c.open_width_m < gripper.max_opening_m)
+        );
     }
 
     #[test]

@@ -92,6 +92,11 @@ pub struct DetectParams {
     /// fingers' base) out towards the fingertips in steps of this length; the deepest free
     /// pose is kept.
     pub depth_step_m: f64,
+    /// Closing region: the hand is checked free and executed at the gripper's full opening
+    /// (GPD's hand model) instead of the contacts' width plus `pregrasp_clearance_m`. One
+    /// view does not show how far a part reaches behind its silhouette; a jaw opened just
+    /// around the visible points lands inside the unobserved rest.
+    pub full_opening: bool,
 }
 
 impl Default for DetectParams {
@@ -113,6 +118,7 @@ impl Default for DetectParams {
             min_closing_points: 8,
             min_hold_depth_m: 0.01,
             depth_step_m: 0.005,
+            full_opening: false,
         }
     }
 }
