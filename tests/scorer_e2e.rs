@@ -2,7 +2,9 @@
 //! of one procedural mug: one capped epoch writes a checkpoint naming the build's
 //! dataset.json, a second run resumes instead of starting over (and a finished one trains
 //! nothing), the JSON report carries the metrics, and the library's `load_scorer` scores the
-//! dataset's own grasps on a partial view identically twice; another dataset is refused.
+//! dataset's own grasps on a partial view identically twice; detected examples (the
+//! detector's candidates tried in MuJoCo) train to the same bytes twice; another dataset is
+//! refused.
 
 // Test helpers outside #[test] functions fail loudly by design.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -175,6 +177,62 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
     assert!(!out.status.success());
     assert!(
         stdout_and_stderr(&out).contains("grasp_score"),
+        "{}",
+        stdout_and_stderr(&out)
+    );
+
+    // examples = detected: the detector's candidates on the mug's views, each tried in
+    // MuJoCo on its view's table; the same bytes twice
+    let detected = |name: &str| {
+        let out_dir = tmp.path().join(name);
+        let json = tmp.path().join(format!("{name}.json"));
+        let text = ok(&[
+            "train-scorer",
+            b,
+            "--out",
+            out_dir.to_str().unwrap(),
+            "--examples",
+            "detected",
+            "--epochs",
+            "1",
+            "--batch-size",
+            "16",
+            "--num-points",
+            "32",
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        assert!(text.contains("train split: examples"), "{text}");
+        let mut r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        // the one figure that is a timing
+        r.as_object_mut().unwrap().remove("train_examples_per_s");
+        (r, std::fs::read(out_dir.join("model.safetensors")).unwrap())
+    };
+    let (r, weights) = detected("detected-a");
+    // at most 20 candidates for each of the mug's two parts (body, handle)
+    let n = r["train_examples"].as_u64().unwrap();
+    assert!((1..=40).contains(&n), "{r}");
+    assert_eq!(r["evaluated_on"], "train");
+    let (r2, weights2) = detected("detected-b");
+    assert_eq!(r2, r);
+    assert!(weights2 == weights, "two runs trained different weights");
+    let md_det = tmp.path().join("detected-a");
+    let stdout = ok(&[
+        "eval-scorer",
+        b,
+        "--model",
+        md_det.to_str().unwrap(),
+        "--split",
+        "train",
+        "--examples",
+        "detected",
+    ]);
+    assert!(stdout.contains("AUC"), "{stdout}");
+    let out = langshape(&["train-scorer", b, "--out", md, "--examples", "detcted"]);
+    assert!(!out.status.success());
+    assert!(
+        stdout_and_stderr(&out).contains("expected dataset or detected"),
         "{}",
         stdout_and_stderr(&out)
     );

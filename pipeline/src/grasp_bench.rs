@@ -194,6 +194,11 @@ fn detect_params(dir: Option<&Path>, sampler: Option<Sampler>) -> DetectParams {
     p
 }
 
+/// The `[grasp_detect]` a build was made with (defaults without one).
+pub fn build_detect_params(dir: &Path) -> DetectParams {
+    detect_params(Some(dir), None)
+}
+
 /// A view's sensor position in the object (cloud) frame and its `world_from_object`.
 fn view_frames(cloud: &CloudRecord) -> (Option<[f64; 3]>, Option<Pose>) {
     match (cloud.world_from_object, cloud.world_from_camera) {
@@ -822,20 +827,7 @@ struct ObjectSim {
 /// The instructions of one split: the mode's sentences and the one_best_part sentences of
 /// the split's (object, part) keys, each set in a seeded order and capped.
 fn read_instructions(opts: &BenchOptions, seed: u64) -> Result<(Vec<Instruction>, usize, usize)> {
-    let mut keys: BTreeSet<(String, u8)> = BTreeSet::new();
-    for f in shard_files(&opts.dir, "splits")? {
-        let rows = langshape_schema::splits::splits_from_batch(&read_parquet(&f)?)
-            .with_context(|| f.display().to_string())?;
-        for r in rows {
-            let s = match opts.split_mode {
-                SplitMode::PartWise => &r.part_wise,
-                SplitMode::ObjectWise => &r.object_wise,
-            };
-            if *s == opts.split {
-                keys.insert((r.object_id, r.part_label));
-            }
-        }
-    }
+    let keys = crate::scorer::split_keys(&opts.dir, opts.split_mode, &opts.split)?;
     let mut sets: [Vec<(u64, Instruction)>; 2] = [Vec::new(), Vec::new()];
     for f in shard_files(&opts.dir, "language")? {
         let rows = langshape_schema::language::language_from_batch(&read_parquet(&f)?)
@@ -1157,6 +1149,137 @@ fn run_instruction(
         region_points: region.iter().filter(|&&b| b).count(),
         outcomes,
     })
+}
+
+/// The scorer's examples in the benchmark's own distribution
+/// ([`langshape_grasp_score::ExampleSource::Detected`]): for each (object, part) key of the
+/// split, one partial view (the benchmark's choice of a view showing the part), the
+/// detector's candidates in the part's ground-truth region, each tried in MuJoCo on the
+/// view's table (success = lifted) and cropped from that view. Keys whose part shows no
+/// candidate give no example; candidates with an empty crop are counted as skipped.
+pub fn detected_scorer_examples(
+    dir: &Path,
+    split_mode: SplitMode,
+    split: &str,
+    params: &DetectParams,
+    gripper: &GripperConfig,
+    num_points: usize,
+    seed: u64,
+) -> Result<crate::scorer::ScorerExamples> {
+    use langshape_grasp_score::{CroppedGrasp, crop_in_gripper};
+    params
+        .validate()
+        .map_err(|e| anyhow::anyhow!("grasp_detect: {e}"))?;
+    let keys = crate::scorer::split_keys(dir, split_mode, split)?;
+    let objects: BTreeSet<String> = keys.iter().map(|k| k.0.clone()).collect();
+    let views = read_clouds(dir, &objects, Observation::Partial)?;
+    let sims = build_sims(dir, &objects)?;
+    let keys: Vec<(String, u8)> = keys.into_iter().collect();
+    let bar = indicatif::ProgressBar::new(keys.len() as u64);
+    type KeyExamples = (
+        Vec<(u32, u16, bool, langshape_grasp_score::GraspCrop)>,
+        usize,
+    );
+    let per_key: Vec<KeyExamples> = keys
+        .par_iter()
+        .map(|(object_id, part)| -> Result<KeyExamples> {
+            bar.inc(1);
+            let (Some(object_views), Some(sim)) = (views.get(object_id), sims.get(object_id))
+            else {
+                return Ok((Vec::new(), 0));
+            };
+            let ins = Instruction {
+                object_id: object_id.clone(),
+                part_label: *part,
+                part_name: String::new(),
+                sentence_id: "scorer-examples".into(),
+                mode: String::new(),
+                text: String::new(),
+                one_best_part: false,
+            };
+            let Some(view) = pick_view(object_views, &ins, seed) else {
+                return Ok((Vec::new(), 0));
+            };
+            let region: Vec<bool> = view.labels.iter().map(|&l| l == *part).collect();
+            if !region.contains(&true) {
+                return Ok((Vec::new(), 0));
+            }
+            let (viewpoint, world_from_object) = view_frames(view);
+            let cloud = CloudScene::new(&view.points, params, viewpoint)
+                .with_context(|| format!("{object_id} observation {}", view.observation))?;
+            let mut rng = stream(seed, object_id, *part, &ins.sentence_id, "detect");
+            let det = cloud.detect(
+                Some(&region),
+                gripper,
+                params,
+                world_from_object.as_ref(),
+                &mut rng,
+            )?;
+            if det.candidates.is_empty() {
+                return Ok((Vec::new(), 0));
+            }
+            let table_scene = match &world_from_object {
+                Some(w) => Some(
+                    TrialScene::on_table(
+                        &sim.decomposition,
+                        &sim.gripper,
+                        &sim.label,
+                        &TablePlane::from_world_from_object(w),
+                    )
+                    .with_context(|| format!("{object_id}: MuJoCo scene on the view's table"))?,
+                ),
+                None => None,
+            };
+            let scene = table_scene.as_ref().unwrap_or(&sim.scene);
+            let mut data = scene
+                .make_data()
+                .with_context(|| format!("{object_id}: MuJoCo data"))?;
+            let mut out = Vec::with_capacity(det.candidates.len());
+            let mut skipped = 0usize;
+            for (i, g) in det.candidates.iter().enumerate() {
+                let crop_seed = stream(seed, object_id, *part, &ins.sentence_id, "crop").next_u64()
+                    ^ (i as u64);
+                match crop_in_gripper(
+                    &view.points,
+                    &g.cloud_from_grasp,
+                    gripper,
+                    num_points,
+                    crop_seed,
+                )? {
+                    CroppedGrasp::Empty => skipped += 1,
+                    CroppedGrasp::Points(c) => {
+                        let lifted = scene
+                            .run_trial(&mut data, &g.cloud_from_grasp, g.open_width_m)
+                            .success;
+                        out.push((i as u32, view.observation, lifted, c));
+                    }
+                }
+            }
+            Ok((out, skipped))
+        })
+        .collect::<Result<_>>()?;
+    bar.finish_and_clear();
+    let mut out = crate::scorer::ScorerExamples::default();
+    for ((object_id, part_label), (examples, skipped)) in keys.into_iter().zip(per_key) {
+        out.skipped_empty += skipped;
+        if examples.is_empty() {
+            continue;
+        }
+        let group = out.groups;
+        out.groups += 1;
+        for (grasp_index, observation, success, crop) in examples {
+            out.examples.push(crate::scorer::ScorerExample {
+                object_id: object_id.clone(),
+                part_label,
+                grasp_index,
+                observation,
+                success,
+                group,
+                crop,
+            });
+        }
+    }
+    Ok(out)
 }
 
 /// `langshape benchmark-grasping`: Table IV on a build.

@@ -410,6 +410,10 @@ enum Command {
         /// At most this many training examples per epoch.
         #[arg(long)]
         max_examples: Option<usize>,
+        /// dataset (the build's labelled grasps) or detected (the detector's candidates on
+        /// the split's views, tried in MuJoCo on each view's table).
+        #[arg(long)]
+        examples: Option<String>,
         /// Also write the final metrics and training figures as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -425,6 +429,10 @@ enum Command {
         split_mode: String,
         #[arg(long, default_value = "test")]
         split: String,
+        /// dataset (the build's labelled grasps) or detected (the detector's candidates on
+        /// the split's views, tried in MuJoCo on each view's table).
+        #[arg(long, default_value = "dataset")]
+        examples: String,
         /// Also write the metrics as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -995,9 +1003,13 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             encoder,
             num_points,
             max_examples,
+            examples,
             json,
         } => {
-            let (mut p, dir) = langshape::scorer::resolve_input(&input, data)?;
+            let (mut p, detect, dir) = langshape::scorer::resolve_input(&input, data)?;
+            if let Some(v) = examples {
+                p.examples = v.parse().map_err(|e: String| anyhow::anyhow!(e))?;
+            }
             if let Some(v) = split_mode {
                 p.split_mode = v;
             }
@@ -1027,6 +1039,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                 dir,
                 out: out.clone(),
                 params: p,
+                detect,
             })?;
             langshape::outln!(
                 "{} split: {}",
@@ -1048,9 +1061,11 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             model,
             split_mode,
             split,
+            examples,
             json,
         } => {
-            let m = langshape::scorer::eval(&dir, &model, split_mode.parse()?, &split)?;
+            let examples = examples.parse().map_err(|e: String| anyhow::anyhow!(e))?;
+            let m = langshape::scorer::eval(&dir, &model, split_mode.parse()?, &split, examples)?;
             langshape::outln!("{split} split: {}", langshape::scorer::format_metrics(&m));
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&m)? + "\n")

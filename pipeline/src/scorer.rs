@@ -17,8 +17,9 @@ use anyhow::{Context, Result, bail};
 use langshape_geometry::gripper::GripperConfig;
 use langshape_geometry::{Rng, SeedKey, pose_from_row_major};
 use langshape_grasp_score::{
-    CroppedGrasp, EncoderKind, GraspCrop, ScoreMetrics, Scorer, ScorerBatch, ScorerConfig,
-    ScorerModel, Trainer, crop_in_gripper, load_checkpoint, save_checkpoint, score_metrics,
+    CroppedGrasp, EncoderKind, ExampleSource, GraspCrop, ScoreMetrics, Scorer, ScorerBatch,
+    ScorerConfig, ScorerModel, Trainer, crop_in_gripper, load_checkpoint, save_checkpoint,
+    score_metrics,
 };
 use langshape_schema::CloudKind;
 use rayon::prelude::*;
@@ -91,15 +92,13 @@ struct View {
     points: Vec<[f32; 3]>,
 }
 
-/// Reads the labelled crops of one split (`split` = train, val or test).
-pub fn load_scorer_examples(
+/// The (object, part) keys the `splits` table puts in `split` (train, val or test) of
+/// `split_mode`.
+pub(crate) fn split_keys(
     dir: &Path,
     split_mode: SplitMode,
     split: &str,
-    gripper: &GripperConfig,
-    num_points: usize,
-    seed: u64,
-) -> Result<ScorerExamples> {
+) -> Result<BTreeSet<(String, u8)>> {
     let mut keys: BTreeSet<(String, u8)> = BTreeSet::new();
     for f in shard_files(dir, "splits")? {
         let rows = langshape_schema::splits::splits_from_batch(&read_parquet(&f)?)
@@ -114,6 +113,19 @@ pub fn load_scorer_examples(
             }
         }
     }
+    Ok(keys)
+}
+
+/// Reads the labelled crops of one split (`split` = train, val or test).
+pub fn load_scorer_examples(
+    dir: &Path,
+    split_mode: SplitMode,
+    split: &str,
+    gripper: &GripperConfig,
+    num_points: usize,
+    seed: u64,
+) -> Result<ScorerExamples> {
+    let keys = split_keys(dir, split_mode, split)?;
     let mut labels: BTreeMap<(String, u8, u32), bool> = BTreeMap::new();
     for f in shard_files(dir, "grasp_labels")? {
         let rows = langshape_schema::grasp_labels::grasp_labels_from_batch(&read_parquet(&f)?)
@@ -256,6 +268,8 @@ pub struct TrainScorerOptions {
     pub out: PathBuf,
     /// `[grasp_score]` with the flags applied (validated by `train`).
     pub params: langshape_grasp_score::ScorerParams,
+    /// `[grasp_detect]`: how detected examples are sampled (`examples = "detected"`).
+    pub detect: langshape_grasp_detect::DetectParams,
 }
 
 /// `train-scorer INPUT`: INPUT is a manifest (the build folder is `data`, default
@@ -263,9 +277,13 @@ pub struct TrainScorerOptions {
 pub fn resolve_input(
     input: &Path,
     data: Option<PathBuf>,
-) -> Result<(langshape_grasp_score::ScorerParams, PathBuf)> {
+) -> Result<(
+    langshape_grasp_score::ScorerParams,
+    langshape_grasp_detect::DetectParams,
+    PathBuf,
+)> {
     let (manifest, dir) = crate::grounding::manifest_and_data(input, data)?;
-    Ok((manifest.grasp_score, dir))
+    Ok((manifest.grasp_score, manifest.grasp_detect, dir))
 }
 
 /// The default checkpoint folder: `<build>-models/scorer-<split_mode>` beside the build.
@@ -350,10 +368,24 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         (ScorerModel::new(config, &candle_core::Device::Cpu)?, 0, 0)
     };
     let (num_points, data_seed) = (model.config.num_points, model.config.seed);
-    let load = |split: &str| {
-        load_scorer_examples(
+    let load = |split: &str| match p.examples {
+        ExampleSource::Dataset => load_scorer_examples(
             &opts.dir, split_mode, split, &gripper, num_points, data_seed,
-        )
+        ),
+        ExampleSource::Detected => {
+            eprintln!(
+                "detecting and trying the {split} split's candidates in MuJoCo (examples = detected)"
+            );
+            crate::grasp_bench::detected_scorer_examples(
+                &opts.dir,
+                split_mode,
+                split,
+                &opts.detect,
+                &gripper,
+                num_points,
+                data_seed,
+            )
+        }
     };
     let train_data = load("train")?;
     let val_data = load("val")?;
@@ -478,6 +510,7 @@ pub fn eval(
     model_dir: &Path,
     split_mode: SplitMode,
     split: &str,
+    examples: ExampleSource,
 ) -> Result<ScoreMetrics> {
     let scorer = load_scorer(model_dir)?;
     let fingerprint = dataset_fingerprint(dir)?;
@@ -489,14 +522,25 @@ pub fn eval(
             meta.dataset_fingerprint
         );
     }
-    let data = load_scorer_examples(
-        dir,
-        split_mode,
-        split,
-        scorer.gripper(),
-        scorer.config().num_points,
-        scorer.config().seed,
-    )?;
+    let data = match examples {
+        ExampleSource::Dataset => load_scorer_examples(
+            dir,
+            split_mode,
+            split,
+            scorer.gripper(),
+            scorer.config().num_points,
+            scorer.config().seed,
+        )?,
+        ExampleSource::Detected => crate::grasp_bench::detected_scorer_examples(
+            dir,
+            split_mode,
+            split,
+            &crate::grasp_bench::build_detect_params(dir),
+            scorer.gripper(),
+            scorer.config().num_points,
+            scorer.config().seed,
+        )?,
+    };
     if data.examples.is_empty() {
         bail!(
             "{}: no labelled grasps with a non-empty crop in the {} {split} split",

@@ -85,7 +85,8 @@ impl CloudScene<'_> {
     /// least `min_closing_points` points between the pads, fit the jaw around them (with the
     /// pre-grasp clearance) and have both contacts in the region, the deepest (then the one
     /// holding most points) with no cloud point in its swept boxes and every corner above
-    /// the table is the trial's candidate.
+    /// the table is a candidate, and so is the deepest free pose of each further jaw angle up
+    /// to `hands_per_trial` (GPD keeps every free hand of a sampled point).
     pub(crate) fn detect_closing_region(
         &self,
         task: &Task<'_>,
@@ -123,6 +124,7 @@ impl CloudScene<'_> {
         let mut near: Vec<u32> = Vec::new();
         let mut local: Vec<Local> = Vec::new();
         let mut poses: Vec<HandPose> = Vec::new();
+        let mut angle_used: Vec<bool> = Vec::with_capacity(n_angles);
         let rej = &mut out.rejected;
         while out.trials < params.max_trials && out.candidates.len() < target {
             out.trials += 1;
@@ -195,8 +197,18 @@ impl CloudScene<'_> {
                     .then(q.crop.held.cmp(&p.crop.held))
                     .then(p.k.cmp(&q.k))
             });
-            let mut kept = false;
+            // One candidate per jaw angle at most, the deepest free one of each, up to
+            // `hands_per_trial` (1: the trial's deepest free pose over all angles).
+            angle_used.clear();
+            angle_used.resize(n_angles, false);
+            let mut kept = 0u32;
             for p in &poses {
+                if kept >= params.hands_per_trial || out.candidates.len() >= target {
+                    break;
+                }
+                if angle_used[p.k as usize] {
+                    continue;
+                }
                 let c = &p.crop;
                 let width = c.max_y - c.min_y;
                 let depth = deepest - p.step as f64 * params.depth_step_m;
@@ -222,10 +234,10 @@ impl CloudScene<'_> {
                     p.angle,
                     out.trials,
                 ));
-                kept = true;
-                break;
+                angle_used[p.k as usize] = true;
+                kept += 1;
             }
-            if !kept {
+            if kept == 0 {
                 rej.no_free_approach += 1;
             }
         }
@@ -337,6 +349,66 @@ mod tests {
                 .iter()
                 .all(|c| c.open_width_m < gripper.max_opening_m)
         );
+    }
+
+    #[test]
+    fn hands_per_trial_keeps_one_free_hand_per_jaw_angle_and_fewer_trials() {
+        let pts = single_view_cube();
+        let gripper = GripperConfig::default();
+        let run = |hands: u32| {
+            let params = DetectParams {
+                hands_per_trial: hands,
+                ..DetectParams::default()
+            };
+            let scene = CloudScene::new(&pts, &params, Some(EYE)).unwrap();
+            let d = scene
+                .detect(None, &gripper, &params, None, &mut Rng::from_u64(4))
+                .unwrap();
+            (scene, d)
+        };
+        let (_, one) = run(1);
+        let (scene, many) = run(8);
+        assert_eq!(
+            many,
+            detect(Sampler::ClosingRegion, None, 4),
+            "8 is the default"
+        );
+        // more than the jaw angles is every angle
+        assert_eq!(run(50).1, many);
+        assert_eq!(many.candidates.len(), 20, "{:?}", many.rejected);
+        assert!(
+            many.trials < one.trials,
+            "{} trials with 8 hands per trial, {} with 1",
+            many.trials,
+            one.trials
+        );
+        let mut per_trial: std::collections::BTreeMap<u32, Vec<f64>> = Default::default();
+        for c in &many.candidates {
+            assert!(!scene.boxes_hit_cloud(&c.cloud_from_grasp, &gripper.boxes(c.open_width_m)));
+            per_trial
+                .entry(c.trial)
+                .or_default()
+                .push(c.approach_angle_rad);
+        }
+        assert!(per_trial.values().any(|a| a.len() > 1), "{per_trial:?}");
+        for angles in per_trial.values() {
+            assert!(angles.len() <= 8);
+            let mut sorted = angles.clone();
+            sorted.sort_by(f64::total_cmp);
+            sorted.dedup();
+            assert_eq!(
+                sorted.len(),
+                angles.len(),
+                "two hands at one jaw angle: {angles:?}"
+            );
+        }
+        let e = DetectParams {
+            hands_per_trial: 0,
+            ..DetectParams::default()
+        }
+        .validate()
+        .unwrap_err();
+        assert!(e.to_string().contains("hands_per_trial"), "{e}");
     }
 
     #[test]

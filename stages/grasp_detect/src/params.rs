@@ -97,6 +97,12 @@ pub struct DetectParams {
     /// view does not show how far a part reaches behind its silhouette; a jaw opened just
     /// around the visible points lands inside the unobserved rest.
     pub full_opening: bool,
+    /// Closing region: candidates one trial (one sampled point) may yield, each at its own
+    /// jaw angle (the deepest free pose of that angle), so at most `approach_angles`. GPD's
+    /// and PointNetGPD's samplers keep every free hand of a sampled point and count sampled
+    /// points against the 150-trial limit; 1 keeps only the trial's deepest free pose. The
+    /// stop (`max_candidates`) is checked after every candidate.
+    pub hands_per_trial: u32,
 }
 
 impl Default for DetectParams {
@@ -119,6 +125,7 @@ impl Default for DetectParams {
             min_hold_depth_m: 0.01,
             depth_step_m: 0.005,
             full_opening: false,
+            hands_per_trial: 8,
         }
     }
 }
@@ -177,6 +184,12 @@ impl DetectParams {
                     "must be in [0, pi/2] radians, got {}",
                     self.approach_tilt_rad
                 ),
+            );
+        }
+        if self.hands_per_trial == 0 {
+            return bad(
+                "hands_per_trial",
+                "must be at least 1 (1: one candidate per trial)".to_owned(),
             );
         }
         if !(1..=100_000).contains(&self.min_closing_points) {

@@ -26,7 +26,7 @@ pub use metrics::{ScoreMetrics, score_metrics};
 pub use model::{
     EncoderKind, SaLevel, ScorerBatch, ScorerConfig, ScorerModel, Trainer, bce_with_logits,
 };
-pub use params::ScorerParams;
+pub use params::{ExampleSource, ScorerParams};
 pub use scorer::{SCORE_BATCH, Scorer, crop_seed};
 
 /// Errors of the grasp-score crate.

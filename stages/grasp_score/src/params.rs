@@ -5,6 +5,41 @@ use serde::{Deserialize, Serialize};
 
 use crate::EncoderKind;
 
+/// Where the training examples come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ExampleSource {
+    /// The build's labelled grasps (`grasps` with `grasp_labels`: sampled on the mesh and
+    /// tried in the labels' table-less scene), each cropped from one partial view.
+    #[default]
+    Dataset,
+    /// The detector's candidates on one partial view of each (object, part) of the split,
+    /// sampled in the part's ground-truth region and each tried in MuJoCo on the view's
+    /// table: PointNetGPD's own recipe (candidates from the sampler on observed clouds),
+    /// the distribution the benchmark scores.
+    Detected,
+}
+
+impl ExampleSource {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Dataset => "dataset",
+            Self::Detected => "detected",
+        }
+    }
+}
+
+impl std::str::FromStr for ExampleSource {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "dataset" => Ok(Self::Dataset),
+            "detected" => Ok(Self::Detected),
+            o => Err(format!("examples `{o}`: expected dataset or detected")),
+        }
+    }
+}
+
 /// `[grasp_score]`: how `langshape train-scorer` trains; command-line flags override it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -22,6 +57,9 @@ pub struct ScorerParams {
     pub num_points: usize,
     /// Cap on training examples per epoch (a quick run on a big build); none: all.
     pub max_examples_per_epoch: Option<usize>,
+    /// The examples: the dataset's labelled grasps, or detected candidates tried on the
+    /// views' tables.
+    pub examples: ExampleSource,
 }
 
 impl Default for ScorerParams {
@@ -35,6 +73,7 @@ impl Default for ScorerParams {
             encoder: EncoderKind::PointNet,
             num_points: 256,
             max_examples_per_epoch: None,
+            examples: ExampleSource::Dataset,
         }
     }
 }
