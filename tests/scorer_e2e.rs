@@ -218,6 +218,10 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
     assert_eq!(r2, r);
     assert!(weights2 == weights, "two runs trained different weights");
     let md_det = tmp.path().join("detected-a");
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(md_det.join("checkpoint.json")).unwrap())
+            .unwrap();
+    assert_eq!(meta["training"]["examples"], "detected", "{meta}");
     let stdout = ok(&[
         "eval-scorer",
         b,

@@ -968,14 +968,36 @@ fn build_sims(dir: &Path, objects: &BTreeSet<String>) -> Result<BTreeMap<String,
     sims.into_iter().collect()
 }
 
+/// The trial scene of a view with a table (`world_from_object`): the placement's plane under
+/// the object; None for a view without one (a full cloud), which keeps the labels' scene.
+fn table_scene(
+    sim: &ObjectSim,
+    world_from_object: Option<&Pose>,
+    object_id: &str,
+) -> Result<Option<TrialScene>> {
+    world_from_object
+        .map(|w| {
+            TrialScene::on_table(
+                &sim.decomposition,
+                &sim.gripper,
+                &sim.label,
+                &TablePlane::from_world_from_object(w),
+            )
+            .with_context(|| format!("{object_id}: MuJoCo scene on the view's table"))
+        })
+        .transpose()
+}
+
 /// The view an instruction is detected on: a seeded choice among the views that show the
 /// part, else the one that shows most of it.
 fn pick_view<'a>(
     views: &'a [CloudRecord],
-    ins: &Instruction,
+    object_id: &str,
+    part_label: u8,
+    key: &str,
     seed: u64,
 ) -> Option<&'a CloudRecord> {
-    let visible = |v: &CloudRecord| v.labels.iter().filter(|&&l| l == ins.part_label).count();
+    let visible = |v: &CloudRecord| v.labels.iter().filter(|&&l| l == part_label).count();
     let showing: Vec<&CloudRecord> = views
         .iter()
         .filter(|v| visible(v) >= MIN_VISIBLE_POINTS)
@@ -985,13 +1007,7 @@ fn pick_view<'a>(
             .iter()
             .max_by_key(|v| (visible(v), std::cmp::Reverse(v.observation)));
     }
-    let mut rng = stream(
-        seed,
-        &ins.object_id,
-        ins.part_label,
-        &ins.sentence_id,
-        "view",
-    );
+    let mut rng = stream(seed, object_id, part_label, key, "view");
     Some(showing[rng.below(showing.len() as u64) as usize])
 }
 
@@ -1016,8 +1032,14 @@ fn run_instruction(
     observation: Observation,
     sim_table: bool,
 ) -> Result<InstructionReport> {
-    let view = pick_view(views, ins, seed)
-        .with_context(|| format!("{}: no observation to detect on", ins.object_id))?;
+    let view = pick_view(
+        views,
+        &ins.object_id,
+        ins.part_label,
+        &ins.sentence_id,
+        seed,
+    )
+    .with_context(|| format!("{}: no observation to detect on", ins.object_id))?;
     let (viewpoint, world_from_object) = view_frames(view);
     let group: Vec<&CloudRecord> = match observation {
         Observation::Placement => views
@@ -1047,17 +1069,10 @@ fn run_instruction(
         Grounding::Oracle => labels.iter().map(|&l| l == ins.part_label).collect(),
         Grounding::Model { ground, .. } => ground(&points, &ins.text)?,
     };
-    let table_scene = match (&world_from_object, sim_table) {
-        (Some(w), true) => Some(
-            TrialScene::on_table(
-                &sim.decomposition,
-                &sim.gripper,
-                &sim.label,
-                &TablePlane::from_world_from_object(w),
-            )
-            .with_context(|| format!("{}: MuJoCo scene on the view's table", ins.object_id))?,
-        ),
-        _ => None,
+    let table_scene = if sim_table {
+        table_scene(sim, world_from_object.as_ref(), &ins.object_id)?
+    } else {
+        None
     };
     let scene = table_scene.as_ref().unwrap_or(&sim.scene);
     let mut data = scene
@@ -1167,6 +1182,9 @@ pub fn detected_scorer_examples(
     seed: u64,
 ) -> Result<crate::scorer::ScorerExamples> {
     use langshape_grasp_score::{CroppedGrasp, crop_in_gripper};
+    // The random streams' key: one view and one detection per (object, part).
+    const KEY: &str = "scorer-examples";
+    // `detect` checks them too, but only after the minutes of loading every object's scene.
     params
         .validate()
         .map_err(|e| anyhow::anyhow!("grasp_detect: {e}"))?;
@@ -1188,16 +1206,7 @@ pub fn detected_scorer_examples(
             else {
                 return Ok((Vec::new(), 0));
             };
-            let ins = Instruction {
-                object_id: object_id.clone(),
-                part_label: *part,
-                part_name: String::new(),
-                sentence_id: "scorer-examples".into(),
-                mode: String::new(),
-                text: String::new(),
-                one_best_part: false,
-            };
-            let Some(view) = pick_view(object_views, &ins, seed) else {
+            let Some(view) = pick_view(object_views, object_id, *part, KEY, seed) else {
                 return Ok((Vec::new(), 0));
             };
             let region: Vec<bool> = view.labels.iter().map(|&l| l == *part).collect();
@@ -1207,7 +1216,7 @@ pub fn detected_scorer_examples(
             let (viewpoint, world_from_object) = view_frames(view);
             let cloud = CloudScene::new(&view.points, params, viewpoint)
                 .with_context(|| format!("{object_id} observation {}", view.observation))?;
-            let mut rng = stream(seed, object_id, *part, &ins.sentence_id, "detect");
+            let mut rng = stream(seed, object_id, *part, KEY, "detect");
             let det = cloud.detect(
                 Some(&region),
                 gripper,
@@ -1218,33 +1227,21 @@ pub fn detected_scorer_examples(
             if det.candidates.is_empty() {
                 return Ok((Vec::new(), 0));
             }
-            let table_scene = match &world_from_object {
-                Some(w) => Some(
-                    TrialScene::on_table(
-                        &sim.decomposition,
-                        &sim.gripper,
-                        &sim.label,
-                        &TablePlane::from_world_from_object(w),
-                    )
-                    .with_context(|| format!("{object_id}: MuJoCo scene on the view's table"))?,
-                ),
-                None => None,
-            };
+            let table_scene = table_scene(sim, world_from_object.as_ref(), object_id)?;
             let scene = table_scene.as_ref().unwrap_or(&sim.scene);
             let mut data = scene
                 .make_data()
                 .with_context(|| format!("{object_id}: MuJoCo data"))?;
             let mut out = Vec::with_capacity(det.candidates.len());
             let mut skipped = 0usize;
+            let key_seed = stream(seed, object_id, *part, KEY, "crop").next_u64();
             for (i, g) in det.candidates.iter().enumerate() {
-                let crop_seed = stream(seed, object_id, *part, &ins.sentence_id, "crop").next_u64()
-                    ^ (i as u64);
                 match crop_in_gripper(
                     &view.points,
                     &g.cloud_from_grasp,
                     gripper,
                     num_points,
-                    crop_seed,
+                    key_seed ^ i as u64,
                 )? {
                     CroppedGrasp::Empty => skipped += 1,
                     CroppedGrasp::Points(c) => {

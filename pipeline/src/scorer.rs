@@ -423,6 +423,7 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
             "learning_rate": p.learning_rate,
             "epochs": p.epochs,
             "max_examples": p.max_examples_per_epoch,
+            "examples": p.examples,
             "val": epoch_metrics,
         })
     };

@@ -20,15 +20,6 @@ pub enum ExampleSource {
     Detected,
 }
 
-impl ExampleSource {
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Self::Dataset => "dataset",
-            Self::Detected => "detected",
-        }
-    }
-}
-
 impl std::str::FromStr for ExampleSource {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
