@@ -77,6 +77,13 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(r["evaluated_on"], "train");
     assert_eq!(r["dataset_fingerprint"], digest.as_str());
+    // no val split to select by: the latest epoch is `best/`, and the report is of it
+    assert_eq!(r["best_epoch"], 1);
+    let best_meta = |m: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(m.join("best/checkpoint.json")).unwrap())
+            .unwrap()
+    };
+    assert_eq!(best_meta(&model)["epoch"], 1);
     let examples = r["metrics"]["examples"].as_u64().unwrap();
     assert!(
         examples > 40,
@@ -102,6 +109,7 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
         (meta["epoch"].as_u64(), meta["step"].as_u64()),
         (Some(2), Some(6))
     );
+    assert_eq!(best_meta(&model)["epoch"], 2);
     // a finished run trains nothing and leaves the checkpoint as it was
     let weights = std::fs::read(model.join("model.safetensors")).unwrap();
     let text = stdout_and_stderr(&langshape(&args("2")));

@@ -369,7 +369,9 @@ enum Command {
     /// grasp's gripper-frame crop of a partial view (+ approach) -> success probability.
     ///
     /// Trains on the train split, prints validation accuracy / AUC / top-1 success per
-    /// epoch, checkpoints into --out after every epoch and resumes from it (same dataset).
+    /// epoch, checkpoints into --out after every epoch and resumes from it (same dataset),
+    /// and keeps the epoch of the highest validation AUC in --out/best: what --scorer,
+    /// --model and load_scorer read from the folder.
     ///
     /// Settings come from the manifest's [grasp_score] section (the paper's defaults: 60
     /// epochs, batch 64, lr 5e-3, PointNet); the flags below override them.
@@ -422,7 +424,7 @@ enum Command {
     /// on one split of a build.
     EvalScorer {
         dir: PathBuf,
-        /// A checkpoint folder from train-scorer.
+        /// A checkpoint folder from train-scorer (its best/ when it has one).
         #[arg(long)]
         model: PathBuf,
         #[arg(long, default_value = "part_wise")]
@@ -1049,7 +1051,13 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             if let Some(eps) = r.train_examples_per_s {
                 langshape::outln!("training: {eps:.0} examples/s");
             }
-            langshape::outln!("checkpoint: {}", out.display());
+            langshape::outln!(
+                "checkpoint: {} (the best validation epoch, {}, in {}: what --scorer {} loads)",
+                out.display(),
+                r.best_epoch,
+                out.join(langshape::scorer::BEST_DIR).display(),
+                out.display()
+            );
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&r)? + "\n")
                     .with_context(|| format!("writing {}", path.display()))?;

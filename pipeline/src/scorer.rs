@@ -31,6 +31,7 @@ use crate::writer::read_parquet;
 
 /// Loads a checkpoint folder of `langshape train-scorer` for scoring candidates.
 pub fn load_scorer(model_dir: &Path) -> Result<Scorer> {
+    let model_dir = &scorer_model_dir(model_dir);
     Scorer::load(model_dir).with_context(|| {
         format!(
             "loading the grasp scorer in {} (train one with langshape train-scorer)",
@@ -38,6 +39,33 @@ pub fn load_scorer(model_dir: &Path) -> Result<Scorer> {
         )
     })
 }
+
+/// The checkpoint a training folder selected: its `best/` (the best validation epoch) when
+/// there is one, else the folder itself (a checkpoint from before best-epoch selection).
+pub fn scorer_model_dir(dir: &Path) -> PathBuf {
+    let best = dir.join(BEST_DIR);
+    if best
+        .join(langshape_grasp_score::checkpoint::META_FILE)
+        .is_file()
+    {
+        best
+    } else {
+        dir.to_path_buf()
+    }
+}
+
+/// Whether an epoch with validation AUC `auc` replaces the best so far (`best`): a higher AUC
+/// does, a tie keeps the earlier epoch, and without an AUC on either side (no val split, or
+/// one class only) the latest epoch is the best.
+fn improves(auc: Option<f64>, best: Option<f64>) -> bool {
+    match (auc, best) {
+        (Some(a), Some(b)) => a > b,
+        _ => true,
+    }
+}
+
+/// Where `train-scorer` keeps the best validation epoch inside its `--out`.
+pub const BEST_DIR: &str = "best";
 
 /// One labelled crop.
 #[derive(Debug, Clone)]
@@ -308,8 +336,11 @@ pub struct TrainScorerReport {
     pub val_examples: usize,
     /// Mean training examples per second over the epochs this run trained (None if none).
     pub train_examples_per_s: Option<f64>,
+    /// The epoch `best/` holds: the highest validation AUC (the latest without one).
+    pub best_epoch: u32,
     /// The split the metrics are of: `val`, or `train` when the val split has no examples.
     pub evaluated_on: String,
+    /// The metrics of the `best/` model.
     pub metrics: ScoreMetrics,
 }
 
@@ -321,7 +352,8 @@ fn split_name(m: SplitMode) -> &'static str {
 }
 
 /// `langshape train-scorer`: trains on the train split, reports validation metrics per epoch,
-/// checkpoints into `out` after every epoch and resumes from it (same dataset only).
+/// checkpoints into `out` after every epoch and resumes from it (same dataset only), and
+/// keeps the epoch of the highest validation AUC in `out/best` (what loading `out` reads).
 pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
     let p = &opts.params;
     p.validate()
@@ -414,6 +446,16 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         inside[inside.len() / 2],
         val_data.examples.len()
     );
+    // The best epoch so far when resuming: what `best/` recorded.
+    let best_dir = opts.out.join(BEST_DIR);
+    let (mut best_epoch, mut best_auc) = if start_epoch > 0 {
+        match langshape_grasp_score::checkpoint::read_meta(&best_dir) {
+            Ok(meta) => (meta.epoch, meta.training["val"]["auc"].as_f64()),
+            Err(_) => (0, None),
+        }
+    } else {
+        (0, None)
+    };
     let mut trainer = Trainer::new(model, p.learning_rate)?;
     let (mut trained, mut seconds) = (0usize, 0.0f64);
     let training_json = |epoch_metrics: Option<&ScoreMetrics>| {
@@ -462,8 +504,10 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         } else {
             Some(evaluate(&trainer.model, &val_data)?)
         };
+        let auc = val.as_ref().and_then(|v| v.auc);
+        let improved = improves(auc, best_auc);
         eprintln!(
-            "epoch {}/{}: mean loss {:.4}, {:.0} examples/s{}",
+            "epoch {}/{}: mean loss {:.4}, {:.0} examples/s{}{}",
             epoch + 1,
             p.epochs,
             loss_sum / f64::from(batches.max(1)),
@@ -473,8 +517,26 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
                 v.accuracy,
                 fmt_opt(v.auc),
                 fmt_opt(v.top1_success_rate)
-            ))
+            )),
+            if improved && auc.is_some() {
+                " (best so far)"
+            } else {
+                ""
+            }
         );
+        if improved {
+            best_epoch = epoch + 1;
+            best_auc = auc;
+            save_checkpoint(
+                &trainer.model,
+                &gripper,
+                &best_dir,
+                &fingerprint,
+                epoch + 1,
+                step,
+                training_json(val.as_ref()),
+            )?;
+        }
         save_checkpoint(
             &trainer.model,
             &gripper,
@@ -485,10 +547,18 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
             training_json(val.as_ref()),
         )?;
     }
+    // The report is of the model `out` loads: `best/` (or `out` itself when it predates
+    // best-epoch selection and no epoch ran).
+    let selected = scorer_model_dir(&opts.out);
+    let (best, best_meta) = load_checkpoint(&selected, &candle_core::Device::Cpu)
+        .with_context(|| format!("reading the checkpoint in {}", selected.display()))?;
+    if best_epoch == 0 {
+        best_epoch = best_meta.epoch;
+    }
     let (evaluated_on, metrics) = if val_data.examples.is_empty() {
-        ("train", evaluate(&trainer.model, &train_data)?)
+        ("train", evaluate(&best, &train_data)?)
     } else {
-        ("val", evaluate(&trainer.model, &val_data)?)
+        ("val", evaluate(&best, &val_data)?)
     };
     Ok(TrainScorerReport {
         dataset_fingerprint: fingerprint,
@@ -500,6 +570,7 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         train_skipped_empty: train_data.skipped_empty,
         val_examples: val_data.examples.len(),
         train_examples_per_s: (seconds > 0.0).then(|| trained as f64 / seconds),
+        best_epoch,
         evaluated_on: evaluated_on.to_owned(),
         metrics,
     })
@@ -570,4 +641,36 @@ pub fn format_metrics(m: &ScoreMetrics) -> String {
         fmt_opt(m.random_success_rate),
         m.groups
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_best_epoch_is_the_highest_validation_auc_and_ties_keep_the_earlier() {
+        assert!(improves(Some(0.6), Some(0.5)));
+        assert!(!improves(Some(0.5), Some(0.5)));
+        assert!(!improves(Some(0.4), Some(0.5)));
+        // the first validated epoch, or no AUC to compare: the latest is the best
+        assert!(improves(Some(0.4), None));
+        assert!(improves(None, Some(0.5)));
+        assert!(improves(None, None));
+    }
+
+    #[test]
+    fn a_training_folder_loads_from_best_when_it_has_one() {
+        let dir = tempfile::tempdir().unwrap();
+        assert_eq!(scorer_model_dir(dir.path()), dir.path());
+        let best = dir.path().join(BEST_DIR);
+        std::fs::create_dir_all(&best).unwrap();
+        // an empty best/ (a save killed before its JSON) is not a checkpoint
+        assert_eq!(scorer_model_dir(dir.path()), dir.path());
+        std::fs::write(
+            best.join(langshape_grasp_score::checkpoint::META_FILE),
+            "{}",
+        )
+        .unwrap();
+        assert_eq!(scorer_model_dir(dir.path()), best);
+    }
 }

@@ -1,6 +1,10 @@
 //! The scorer network on candle: a PointNet (default) or PointNet++ encoder of the grasp-frame
 //! crop, an MLP to one logit of grasp success, BCE with logits and Adam.
 //!
+//! Every hidden layer is Linear, batch norm (PointNetGPD's, over the batch's points in the
+//! shared MLP and over its crops in the head), ReLU; a checkpoint made before batch norm
+//! (`batch_norm` absent) rebuilds without it.
+//!
 //! Input per point: its grasp-frame coordinates divided by `point_scale_m` (so the closing
 //! region spans about +-1) and the approach vector in the cloud frame (the paper's
 //! "approach concatenated with the in-hand cloud"), 6 channels. PointNet: shared MLP,
@@ -13,7 +17,7 @@
 //! gives the same weights on any machine.
 
 use candle_core::{DType, Device, Module, Tensor, Var};
-use candle_nn::{Linear, Optimizer, VarBuilder, VarMap};
+use candle_nn::{Init, Linear, Optimizer, VarBuilder, VarMap};
 use langshape_geometry::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -76,6 +80,10 @@ pub struct ScorerConfig {
     /// the default gripper's opening, 0.0425 m).
     pub point_scale_m: f32,
     pub seed: u64,
+    /// Batch norm after every hidden Linear. Without it the network stays at ln 2 at the
+    /// paper's lr 5e-3; checkpoints written before the field existed read as false.
+    #[serde(default)]
+    pub batch_norm: bool,
 }
 
 impl ScorerConfig {
@@ -109,6 +117,7 @@ impl ScorerConfig {
             head_mlp: vec![128, 64],
             point_scale_m: 0.0425,
             seed: 2026,
+            batch_norm: true,
         }
     }
 
@@ -168,27 +177,108 @@ impl ScorerConfig {
     }
 }
 
-/// Shared MLP (Linear + ReLU per layer) on the last dimension of a 2-D tensor.
+/// Batch statistics decay into the running ones by this much per training step (PyTorch's
+/// default, which PointNetGPD trains with).
+const BN_MOMENTUM: f64 = 0.1;
+const BN_EPS: f64 = 1e-5;
+
+/// Batch norm over the rows of a [M, C] tensor: training normalises by the batch's mean and
+/// (biased) variance and folds them into the running statistics, inference uses those.
+#[derive(Debug)]
+struct BatchNorm {
+    weight: Tensor,
+    bias: Tensor,
+    running_mean: Var,
+    running_var: Var,
+}
+
+impl BatchNorm {
+    fn new(width: usize, vb: VarBuilder) -> Result<Self, ScoreError> {
+        let var = |name: &str, value: f64| -> Result<Var, ScoreError> {
+            let t = vb.get_with_hints(width, name, Init::Const(value))?;
+            // A VarBuilder over a VarMap hands out the map's own variable, so `set` on it
+            // is what a checkpoint saves.
+            Ok(Var::from_tensor(&t)?)
+        };
+        Ok(Self {
+            weight: vb.get_with_hints(width, "weight", Init::Const(1.0))?,
+            bias: vb.get_with_hints(width, "bias", Init::Const(0.0))?,
+            running_mean: var("running_mean", 0.0)?,
+            running_var: var("running_var", 1.0)?,
+        })
+    }
+
+    fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor, ScoreError> {
+        let normalised = if train {
+            let rows = x.dim(0)?;
+            let mean = x.mean_keepdim(0)?;
+            let centred = x.broadcast_sub(&mean)?;
+            let var = centred.sqr()?.mean_keepdim(0)?;
+            // The running variance is the unbiased one (one row has none: keep the biased 0).
+            let unbias = if rows > 1 {
+                rows as f64 / (rows - 1) as f64
+            } else {
+                1.0
+            };
+            let decay = |running: &Var, batch: &Tensor, scale: f64| -> Result<(), ScoreError> {
+                let batch = (batch.detach().flatten_all()? * (scale * BN_MOMENTUM))?;
+                running.set(&((running.as_tensor() * (1.0 - BN_MOMENTUM))? + batch)?)?;
+                Ok(())
+            };
+            decay(&self.running_mean, &mean, 1.0)?;
+            decay(&self.running_var, &var, unbias)?;
+            centred.broadcast_div(&(var + BN_EPS)?.sqrt()?)?
+        } else {
+            let width = self.running_mean.dim(0)?;
+            let mean = self.running_mean.as_detached_tensor().reshape((1, width))?;
+            let var = self.running_var.as_detached_tensor().reshape((1, width))?;
+            x.broadcast_sub(&mean)?
+                .broadcast_div(&(var + BN_EPS)?.sqrt()?)?
+        };
+        let width = self.weight.dim(0)?;
+        Ok(normalised
+            .broadcast_mul(&self.weight.reshape((1, width))?)?
+            .broadcast_add(&self.bias.reshape((1, width))?)?)
+    }
+}
+
+/// Shared MLP (Linear, optional batch norm, ReLU per layer) on the last dimension of a 2-D
+/// tensor.
 #[derive(Debug)]
 struct Mlp {
-    layers: Vec<Linear>,
+    layers: Vec<(Linear, Option<BatchNorm>)>,
 }
 
 impl Mlp {
-    fn new(in_dim: usize, widths: &[usize], vb: VarBuilder) -> Result<Self, ScoreError> {
+    fn new(
+        in_dim: usize,
+        widths: &[usize],
+        batch_norm: bool,
+        vb: VarBuilder,
+    ) -> Result<Self, ScoreError> {
         let mut layers = Vec::with_capacity(widths.len());
         let mut d = in_dim;
         for (i, &w) in widths.iter().enumerate() {
-            layers.push(candle_nn::linear(d, w, vb.pp(format!("layer{i}")))?);
+            let linear = candle_nn::linear(d, w, vb.pp(format!("layer{i}")))?;
+            let bn = if batch_norm {
+                Some(BatchNorm::new(w, vb.pp(format!("bn{i}")))?)
+            } else {
+                None
+            };
+            layers.push((linear, bn));
             d = w;
         }
         Ok(Self { layers })
     }
 
-    fn forward(&self, x: &Tensor) -> Result<Tensor, ScoreError> {
+    fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor, ScoreError> {
         let mut x = x.clone();
-        for l in &self.layers {
-            x = l.forward(&x)?.relu()?;
+        for (linear, bn) in &self.layers {
+            x = linear.forward(&x)?;
+            if let Some(bn) = bn {
+                x = bn.forward(&x, train)?;
+            }
+            x = x.relu()?;
         }
         Ok(x)
     }
@@ -327,6 +417,7 @@ impl ScorerModel {
             EncoderKind::PointNet => vec![Mlp::new(
                 INPUT_CHANNELS,
                 &config.point_mlp,
+                config.batch_norm,
                 vb.pp("pointnet"),
             )?],
             EncoderKind::PointNetPlusPlus => {
@@ -334,14 +425,19 @@ impl ScorerModel {
                 let mut feat_dim = 3usize;
                 let mut out = Vec::with_capacity(config.sa.len());
                 for (i, l) in config.sa.iter().enumerate() {
-                    out.push(Mlp::new(3 + feat_dim, &l.mlp, vb.pp(format!("sa{i}")))?);
+                    out.push(Mlp::new(
+                        3 + feat_dim,
+                        &l.mlp,
+                        config.batch_norm,
+                        vb.pp(format!("sa{i}")),
+                    )?);
                     feat_dim = *l.mlp.last().unwrap_or(&feat_dim);
                 }
                 out
             }
         };
         let global = config.global_feature_dim();
-        let head = Mlp::new(global, &config.head_mlp, vb.pp("head"))?;
+        let head = Mlp::new(global, &config.head_mlp, config.batch_norm, vb.pp("head"))?;
         let head_out = *config.head_mlp.last().unwrap_or(&global);
         let logit = candle_nn::linear(head_out, 1, vb.pp("logit"))?;
         let model = Self {
@@ -356,8 +452,10 @@ impl ScorerModel {
         Ok(model)
     }
 
-    /// Overwrites every variable from the config's seed, in sorted name order: weights
+    /// Overwrites every Linear variable from the config's seed, in sorted name order: weights
     /// [out, in] uniform in +-sqrt(6 / in) (He, for the ReLU layers), biases in +-1/sqrt(in).
+    /// Batch-norm variables keep their constant start (scale 1, shift 0, running mean 0 and
+    /// variance 1) and draw nothing, so the Linear weights match a model without them.
     fn reinitialise(&self) -> Result<(), ScoreError> {
         let data = self
             .varmap
@@ -368,6 +466,9 @@ impl ScorerModel {
         names.sort();
         let mut rng = Rng::from_u64(self.config.seed);
         for name in names {
+            if name.split('.').any(|segment| segment.starts_with("bn")) {
+                continue;
+            }
             let var = &data[name];
             let dims = var.dims().to_vec();
             let fan_in = if dims.len() == 2 {
@@ -407,14 +508,14 @@ impl ScorerModel {
         Ok(vars)
     }
 
-    /// The global feature of each crop, [B, C].
-    fn encode(&self, batch: &ScorerBatch) -> Result<Tensor, ScoreError> {
+    /// The global feature of each crop, [B, C] (`train`: batch-norm batch statistics).
+    fn encode(&self, batch: &ScorerBatch, train: bool) -> Result<Tensor, ScoreError> {
         let b = batch.batch_size;
         let n = self.config.num_points;
         match self.config.encoder {
             EncoderKind::PointNet => {
                 let x = Tensor::cat(&[&batch.xyz, &batch.approach], 1)?;
-                let y = self.encoder[0].forward(&x)?;
+                let y = self.encoder[0].forward(&x, train)?;
                 let c = y.dim(1)?;
                 Ok(y.reshape((b, n, c))?.max(1)?)
             }
@@ -429,7 +530,7 @@ impl ScorerModel {
                                 .broadcast_sub(&centres.reshape((b * s, 1, 3))?)?
                                 .reshape((b * s * k, 3))?;
                             let x = Tensor::cat(&[&rel, &feat.index_select(group, 0)?], 1)?;
-                            let y = mlp.forward(&x)?;
+                            let y = mlp.forward(&x, train)?;
                             let c = y.dim(1)?;
                             feat = y.reshape((b * s, k, c))?.max(1)?;
                             xyz = centres.clone();
@@ -438,7 +539,7 @@ impl ScorerModel {
                         (None, _) => {
                             // global: every point of the level, xyz relative to the origin
                             let x = Tensor::cat(&[&xyz, &feat], 1)?;
-                            let y = mlp.forward(&x)?;
+                            let y = mlp.forward(&x, train)?;
                             let c = y.dim(1)?;
                             return Ok(y.reshape((b, count, c))?.max(1)?);
                         }
@@ -456,20 +557,26 @@ impl ScorerModel {
         }
     }
 
-    /// Success logits [B].
+    /// Success logits [B] at inference (batch norm by its running statistics, so a crop's
+    /// score does not depend on the rest of its batch).
     pub fn forward(&self, batch: &ScorerBatch) -> Result<Tensor, ScoreError> {
-        let g = self.encode(batch)?;
-        let logits = self.logit.forward(&self.head.forward(&g)?)?;
+        self.forward_t(batch, false)
+    }
+
+    fn forward_t(&self, batch: &ScorerBatch, train: bool) -> Result<Tensor, ScoreError> {
+        let g = self.encode(batch, train)?;
+        let logits = self.logit.forward(&self.head.forward(&g, train)?)?;
         Ok(logits.reshape(batch.batch_size)?)
     }
 
-    /// Mean BCE of a labelled batch.
+    /// Mean BCE of a labelled batch in training mode: batch norm normalises by the batch's
+    /// statistics and folds them into the running ones.
     pub fn loss(&self, batch: &ScorerBatch) -> Result<Tensor, ScoreError> {
         let target = batch
             .target
             .as_ref()
             .ok_or_else(|| ScoreError::Shape("the batch has no labels".into()))?;
-        bce_with_logits(&self.forward(batch)?, target)
+        bce_with_logits(&self.forward_t(batch, true)?, target)
     }
 
     /// Success probabilities (sigmoid of the logits) per crop.
@@ -597,8 +704,13 @@ mod tests {
 
     #[test]
     fn training_steps_reduce_the_loss() {
-        for kind in [EncoderKind::PointNet, EncoderKind::PointNetPlusPlus] {
-            let c = small(kind);
+        for (kind, batch_norm) in [
+            (EncoderKind::PointNet, true),
+            (EncoderKind::PointNetPlusPlus, true),
+            (EncoderKind::PointNet, false),
+        ] {
+            let mut c = small(kind);
+            c.batch_norm = batch_norm;
             let b = batch(&c);
             let mut t = Trainer::new(ScorerModel::new(c, &Device::Cpu).unwrap(), 5e-3).unwrap();
             let first = t.step(&b).unwrap();
@@ -609,6 +721,90 @@ mod tests {
             assert!(first.is_finite() && last.is_finite());
             assert!(last < 0.5 * first, "{kind:?}: loss {first} -> {last}");
         }
+    }
+
+    #[test]
+    fn batch_norm_scores_a_crop_alone_as_in_its_batch_and_learns_running_statistics() {
+        let c = small(EncoderKind::PointNet);
+        let b = batch(&c);
+        let mut t = Trainer::new(ScorerModel::new(c.clone(), &Device::Cpu).unwrap(), 5e-3).unwrap();
+        for _ in 0..5 {
+            t.step(&b).unwrap();
+        }
+        let vars = t.model.sorted_vars().unwrap();
+        let running = |suffix: &str| -> Vec<f32> {
+            let (_, v) = vars
+                .iter()
+                .find(|(n, _)| n == &format!("pointnet.bn0.{suffix}"))
+                .unwrap();
+            v.as_tensor().to_vec1::<f32>().unwrap()
+        };
+        // Training moved the running statistics off their start (mean 0, variance 1).
+        assert!(running("running_mean").iter().any(|m| m.abs() > 1e-4));
+        assert!(
+            running("running_var")
+                .iter()
+                .all(|v| v.is_finite() && *v >= 0.0)
+        );
+        assert!(
+            running("running_var")
+                .iter()
+                .any(|v| (v - 1.0).abs() > 1e-4)
+        );
+        // Inference uses them: the first crop scores the same alone as in its batch of 8.
+        let all = t.model.probabilities(&b).unwrap();
+        let (crops, _) = fixed_crops(c.num_points);
+        let alone = ScorerBatch::new(&c, &[&crops[0]], None, &Device::Cpu).unwrap();
+        let one = t.model.probabilities(&alone).unwrap();
+        assert!((one[0] - all[0]).abs() < 1e-5, "{} vs {}", one[0], all[0]);
+        // A one-crop training batch is normalised without a NaN anywhere.
+        let (_, labels) = fixed_crops(c.num_points);
+        let single = ScorerBatch::new(&c, &[&crops[0]], Some(&labels[..1]), &Device::Cpu).unwrap();
+        assert!(t.step(&single).unwrap().is_finite());
+        assert!(
+            t.model
+                .probabilities(&b)
+                .unwrap()
+                .iter()
+                .all(|p| p.is_finite())
+        );
+    }
+
+    #[test]
+    fn a_config_from_before_batch_norm_builds_without_it() {
+        let mut json = serde_json::to_value(small(EncoderKind::PointNet)).unwrap();
+        json.as_object_mut().unwrap().remove("batch_norm");
+        let old: ScorerConfig = serde_json::from_value(json).unwrap();
+        assert!(!old.batch_norm);
+        let m = ScorerModel::new(old, &Device::Cpu).unwrap();
+        let names: Vec<String> = m
+            .sorted_vars()
+            .unwrap()
+            .into_iter()
+            .map(|(n, _)| n)
+            .collect();
+        assert!(names.iter().all(|n| !n.contains(".bn")), "{names:?}");
+        // Batch norm adds its variables and leaves the Linear weights' seeded start alone.
+        let new = ScorerModel::new(small(EncoderKind::PointNet), &Device::Cpu).unwrap();
+        let linear = |m: &ScorerModel| -> Vec<(String, Vec<f32>)> {
+            m.sorted_vars()
+                .unwrap()
+                .into_iter()
+                .filter(|(n, _)| !n.contains(".bn"))
+                .map(|(n, v)| {
+                    (
+                        n,
+                        v.as_tensor()
+                            .flatten_all()
+                            .unwrap()
+                            .to_vec1::<f32>()
+                            .unwrap(),
+                    )
+                })
+                .collect()
+        };
+        assert_eq!(linear(&m), linear(&new));
+        assert!(new.sorted_vars().unwrap().len() > names.len());
     }
 
     #[test]
