@@ -530,11 +530,17 @@ pub struct TrainSummary {
 
 /// The folder `eval` and `ground` load from a training folder: its `best/` when there is one.
 pub fn model_dir(dir: &Path) -> PathBuf {
-    let best = dir.join("best");
-    if best
-        .join(langshape_grounding::checkpoint::META_FILE)
-        .is_file()
-    {
+    best_or_self(dir, langshape_grounding::checkpoint::META_FILE)
+}
+
+/// Where a trainer keeps its best validation epoch inside its output folder.
+pub const BEST_DIR: &str = "best";
+
+/// `dir/best` when it holds a checkpoint (its `meta_file` written, which a save writes
+/// last), else `dir`: how every trainer's folder names the model it selected.
+pub(crate) fn best_or_self(dir: &Path, meta_file: &str) -> PathBuf {
+    let best = dir.join(BEST_DIR);
+    if best.join(meta_file).is_file() {
         best
     } else {
         dir.to_path_buf()
@@ -1032,7 +1038,7 @@ pub fn train(req: &TrainRequest) -> Result<TrainSummary> {
             save_checkpoint(
                 net.model(),
                 None,
-                &req.out.join("best"),
+                &req.out.join(BEST_DIR),
                 CheckpointInfo {
                     dataset_fingerprint: &fingerprint,
                     epoch: epoch + 1,

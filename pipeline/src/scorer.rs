@@ -43,15 +43,7 @@ pub fn load_scorer(model_dir: &Path) -> Result<Scorer> {
 /// The checkpoint a training folder selected: its `best/` (the best validation epoch) when
 /// there is one, else the folder itself (a checkpoint from before best-epoch selection).
 pub fn scorer_model_dir(dir: &Path) -> PathBuf {
-    let best = dir.join(BEST_DIR);
-    if best
-        .join(langshape_grasp_score::checkpoint::META_FILE)
-        .is_file()
-    {
-        best
-    } else {
-        dir.to_path_buf()
-    }
+    crate::grounding::best_or_self(dir, langshape_grasp_score::checkpoint::META_FILE)
 }
 
 /// Whether an epoch with validation AUC `auc` replaces the best so far (`best`): a higher AUC
@@ -65,7 +57,7 @@ fn improves(auc: Option<f64>, best: Option<f64>) -> bool {
 }
 
 /// Where `train-scorer` keeps the best validation epoch inside its `--out`.
-pub const BEST_DIR: &str = "best";
+pub use crate::grounding::BEST_DIR;
 
 /// One labelled crop.
 #[derive(Debug, Clone)]

@@ -145,21 +145,7 @@ mod tests {
     use crate::EncoderKind;
 
     fn weights(model: &ScorerModel) -> Vec<(String, Vec<f32>)> {
-        model
-            .sorted_vars()
-            .unwrap()
-            .into_iter()
-            .map(|(n, v)| {
-                (
-                    n,
-                    v.as_tensor()
-                        .flatten_all()
-                        .unwrap()
-                        .to_vec1::<f32>()
-                        .unwrap(),
-                )
-            })
-            .collect()
+        model.named_values()
     }
 
     #[test]

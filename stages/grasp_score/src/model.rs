@@ -508,6 +508,24 @@ impl ScorerModel {
         Ok(vars)
     }
 
+    /// Every variable's values by name, sorted (tests compare models with it).
+    #[cfg(test)]
+    pub(crate) fn named_values(&self) -> Vec<(String, Vec<f32>)> {
+        self.sorted_vars()
+            .unwrap()
+            .into_iter()
+            .map(|(n, v)| {
+                let values = v
+                    .as_tensor()
+                    .flatten_all()
+                    .unwrap()
+                    .to_vec1::<f32>()
+                    .unwrap();
+                (n, values)
+            })
+            .collect()
+    }
+
     /// The global feature of each crop, [B, C] (`train`: batch-norm batch statistics).
     fn encode(&self, batch: &ScorerBatch, train: bool) -> Result<Tensor, ScoreError> {
         let b = batch.batch_size;
@@ -787,21 +805,9 @@ mod tests {
         // Batch norm adds its variables and leaves the Linear weights' seeded start alone.
         let new = ScorerModel::new(small(EncoderKind::PointNet), &Device::Cpu).unwrap();
         let linear = |m: &ScorerModel| -> Vec<(String, Vec<f32>)> {
-            m.sorted_vars()
-                .unwrap()
-                .into_iter()
-                .filter(|(n, _)| !n.contains(".bn"))
-                .map(|(n, v)| {
-                    (
-                        n,
-                        v.as_tensor()
-                            .flatten_all()
-                            .unwrap()
-                            .to_vec1::<f32>()
-                            .unwrap(),
-                    )
-                })
-                .collect()
+            let mut w = m.named_values();
+            w.retain(|(n, _)| !n.contains(".bn"));
+            w
         };
         assert_eq!(linear(&m), linear(&new));
         assert!(new.sorted_vars().unwrap().len() > names.len());
@@ -811,25 +817,14 @@ mod tests {
     fn same_seed_same_weights() {
         let c = small(EncoderKind::PointNetPlusPlus);
         let b = batch(&c);
-        let weights = |seed: u64| -> Vec<Vec<f32>> {
+        let weights = |seed: u64| -> Vec<(String, Vec<f32>)> {
             let mut c = c.clone();
             c.seed = seed;
             let mut t = Trainer::new(ScorerModel::new(c, &Device::Cpu).unwrap(), 1e-3).unwrap();
             for _ in 0..3 {
                 t.step(&b).unwrap();
             }
-            t.model
-                .sorted_vars()
-                .unwrap()
-                .iter()
-                .map(|(_, v)| {
-                    v.as_tensor()
-                        .flatten_all()
-                        .unwrap()
-                        .to_vec1::<f32>()
-                        .unwrap()
-                })
-                .collect()
+            t.model.named_values()
         };
         let a = weights(5);
         assert_eq!(a, weights(5));
