@@ -5,8 +5,9 @@
 # test split twice: with the learned grounding model and scorer, and with the ORACLE region
 # and the analytic quality score (the upper bound of the detection and execution side).
 # Partial views, the closing-region sampler, trials on the view's table. About 22 minutes on
-# a 2-core CPU (2026-12-21). Tables land in bench-results/grasp-table4-{learned,oracle}-SPLIT.txt,
-# every instruction's outcome in build/NAME-models/grasp-table4-{learned,oracle}-SPLIT.json.
+# a 2-core CPU (2026-12-21; an estimate from that day's train-scorer and benchmark runs).
+# Tables land in bench-results/grasp-table4-{learned,oracle}-SPLIT.txt, every instruction's
+# outcome in build/NAME-models/grasp-table4-{learned,oracle}-SPLIT.json.
 # A scorer folder with a finished checkpoint resumes and trains nothing: move it aside to
 # retrain (the benchmark reads its best/ epoch).
 #

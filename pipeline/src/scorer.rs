@@ -438,15 +438,15 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         inside[inside.len() / 2],
         val_data.examples.len()
     );
-    // The best epoch so far when resuming: what `best/` recorded.
+    // The best AUC so far when resuming: what `best/` recorded (none before best-epoch
+    // selection existed: the first resumed epoch starts the record).
     let best_dir = opts.out.join(BEST_DIR);
-    let (mut best_epoch, mut best_auc) = if start_epoch > 0 {
-        match langshape_grasp_score::checkpoint::read_meta(&best_dir) {
-            Ok(meta) => (meta.epoch, meta.training["val"]["auc"].as_f64()),
-            Err(_) => (0, None),
-        }
+    let mut best_auc = if start_epoch > 0 {
+        langshape_grasp_score::checkpoint::read_meta(&best_dir)
+            .ok()
+            .and_then(|meta| meta.training["val"]["auc"].as_f64())
     } else {
-        (0, None)
+        None
     };
     let mut trainer = Trainer::new(model, p.learning_rate)?;
     let (mut trained, mut seconds) = (0usize, 0.0f64);
@@ -517,7 +517,6 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
             }
         );
         if improved {
-            best_epoch = epoch + 1;
             best_auc = auc;
             save_checkpoint(
                 &trainer.model,
@@ -544,9 +543,6 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
     let selected = scorer_model_dir(&opts.out);
     let (best, best_meta) = load_checkpoint(&selected, &candle_core::Device::Cpu)
         .with_context(|| format!("reading the checkpoint in {}", selected.display()))?;
-    if best_epoch == 0 {
-        best_epoch = best_meta.epoch;
-    }
     let (evaluated_on, metrics) = if val_data.examples.is_empty() {
         ("train", evaluate(&best, &train_data)?)
     } else {
@@ -562,7 +558,7 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         train_skipped_empty: train_data.skipped_empty,
         val_examples: val_data.examples.len(),
         train_examples_per_s: (seconds > 0.0).then(|| trained as f64 / seconds),
-        best_epoch,
+        best_epoch: best_meta.epoch,
         evaluated_on: evaluated_on.to_owned(),
         metrics,
     })
