@@ -108,7 +108,30 @@ fn benchmark_prints_table_iv_with_counts_that_add_up_and_is_deterministic() {
                 "row {k}"
             );
         }
+        // Trials to a candidate on the part: the cap when sampling found no candidate at all,
+        // and the row's part_trial_cost is their mean over the sampled instructions.
+        let to_part: u64 = outs
+            .iter()
+            .filter(|o| o["sampled"].as_bool().unwrap())
+            .map(|o| u(&o["trials_to_part"]))
+            .sum();
+        for o in outs.iter().filter(|o| o["sampled"].as_bool().unwrap()) {
+            assert!(u(&o["trials_to_part"]) <= 150, "{o}");
+            if u(&o["candidates"]) == 0 {
+                assert_eq!(u(&o["trials_to_part"]), 150, "{o}");
+            }
+        }
+        let part_cost = m["part_trial_cost"].as_f64().unwrap();
+        if sampled > 0 {
+            assert!(
+                (part_cost - to_part as f64 / sampled as f64).abs() < 1e-9,
+                "row {k}"
+            );
+        }
         assert!(row["paper"]["part_specific_success"].is_f64());
+    }
+    for i in instructions {
+        assert!(u(&i["region_on_part"]) <= u(&i["region_points"]), "{i}");
     }
     // Highest-score and random on the same area share one relative increase, as in the paper.
     let ri = |k: usize| rows[k]["relative_increase_part_specific"].as_f64().unwrap();
@@ -271,8 +294,21 @@ fn grasp_detects_on_a_cloud_row_with_the_oracle_region_or_globally() {
     ]);
     let text = support::stdout_and_stderr(&out);
     assert!(text.contains("LangPartGPD grounding model"), "{text}");
+    assert!(text.contains("region p > 0.5"), "{text}");
     assert!(text.contains("PointNetGPD scorer"), "{text}");
     assert!(!text.contains("ORACLE"), "{text}");
+    let err = support::err(&[
+        "grasp",
+        "--cloud",
+        file,
+        "--query",
+        "hold the knife by its handle",
+        "--grounding",
+        g.to_str().unwrap(),
+        "--region-threshold",
+        "1.5",
+    ]);
+    assert!(err.contains("--region-threshold 1.5"), "{err}");
 
     // A sensor's cloud as an ASCII PLY file (a partial view's points): the same models, the
     // sensor position from --viewpoint; no labels, so no ORACLE region and no --row.

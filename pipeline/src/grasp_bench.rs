@@ -110,13 +110,20 @@ impl Grounding {
     }
 }
 
+/// The grounded region's default cut: the model's own (probability above one half).
+pub const DEFAULT_REGION_THRESHOLD: f32 = crate::ground::DEFAULT_THRESHOLD;
+
 /// `--grounding DIR`: a training folder of `langshape train-grounding` (any method; its
-/// `best/` epoch). Instructions run in parallel and the model's sentence cache is mutable, so
-/// calls take turns on one loaded model.
-pub fn load_grounder(dir: &Path) -> Result<Grounding> {
+/// `best/` epoch); the region is the points whose probability exceeds `threshold`.
+/// Instructions run in parallel and the model's sentence cache is mutable, so calls take
+/// turns on one loaded model.
+pub fn load_grounder(dir: &Path, threshold: f32) -> Result<Grounding> {
+    if !(0.0..1.0).contains(&threshold) {
+        bail!("--region-threshold {threshold}: a probability in [0, 1), e.g. 0.5");
+    }
     let model = crate::ground::load_model(dir, None)?;
     let name = format!(
-        "{} grounding model ({})",
+        "{} grounding model ({}), region p > {threshold}",
         model.record.method.paper_name(),
         model.dir.display()
     );
@@ -128,7 +135,8 @@ pub fn load_grounder(dir: &Path) -> Result<Grounding> {
                 .lock()
                 .map_err(|_| anyhow::anyhow!("the grounding model's lock was poisoned"))?;
             let g = crate::ground::ground_loaded(&mut m, sentence, cloud, 2026)?;
-            Ok(region_or_best_guess(&g.probability, &g.mask))
+            let mask: Vec<bool> = g.probability.iter().map(|&p| p > threshold).collect();
+            Ok(region_or_best_guess(&g.probability, &mask))
         }),
     })
 }
@@ -278,6 +286,8 @@ pub struct GraspRequest {
     pub row: usize,
     pub query: Option<String>,
     pub grounding: Option<PathBuf>,
+    /// See [`load_grounder`].
+    pub region_threshold: f32,
     pub scorer: Option<PathBuf>,
     pub preview: Option<PathBuf>,
     pub seed: u64,
@@ -406,7 +416,7 @@ pub fn grasp(req: &GraspRequest) -> Result<GraspReport> {
             vec![],
         ),
         (Some(q), Some(dir)) => {
-            let g = load_grounder(dir)?;
+            let g = load_grounder(dir, req.region_threshold)?;
             let Grounding::Model { ground, name } = g else {
                 bail!("--grounding {}: not a grounding model", dir.display());
             };
@@ -696,6 +706,8 @@ pub struct BenchOptions {
     pub max_instructions: Option<usize>,
     pub observation: Observation,
     pub grounding: Option<PathBuf>,
+    /// See [`load_grounder`].
+    pub region_threshold: f32,
     pub scorer: Option<PathBuf>,
     /// Default: the build's seed.
     pub seed: Option<u64>,
@@ -780,6 +792,9 @@ pub struct InstructionReport {
     pub mode: String,
     pub observation: u16,
     pub region_points: usize,
+    /// Region points on the instructed part by the view's labels (the region's precision is
+    /// this over `region_points`).
+    pub region_on_part: usize,
     pub outcomes: Vec<ConfigOutcome>,
 }
 
@@ -1092,12 +1107,24 @@ fn run_instruction(
             &ins.sentence_id,
             area.as_str(),
         );
+        let area_region = (area == SamplingArea::PartGrounding).then_some(region.as_slice());
+        let rng_before = rng.clone();
         let det = cloud.detect(
-            (area == SamplingArea::PartGrounding).then_some(region.as_slice()),
+            area_region,
             gripper,
             params,
             world_from_object.as_ref(),
             &mut rng,
+        )?;
+        let on_part = |i: usize| labels.get(i) == Some(&ins.part_label);
+        let trials_to_part = cloud.trials_to_first(
+            &det,
+            area_region,
+            gripper,
+            params,
+            world_from_object.as_ref(),
+            rng_before,
+            |c| on_part(c.contact_a) && on_part(c.contact_b),
         )?;
         let scores = if these
             .iter()
@@ -1139,6 +1166,7 @@ fn run_instruction(
             let outcome = InstructionOutcome {
                 sampled: det.seed_points > 0,
                 trials: det.trials,
+                trials_to_part,
                 candidates: det.candidates.len() as u32,
                 executed: exec.is_some(),
                 lifted: exec.as_ref().is_some_and(|e| e.lifted),
@@ -1162,6 +1190,11 @@ fn run_instruction(
         mode: ins.mode.clone(),
         observation: view.observation,
         region_points: region.iter().filter(|&&b| b).count(),
+        region_on_part: region
+            .iter()
+            .zip(&labels)
+            .filter(|&(&r, &l)| r && l == ins.part_label)
+            .count(),
         outcomes,
     })
 }
@@ -1286,7 +1319,7 @@ pub fn benchmark(opts: &BenchOptions) -> Result<BenchReport> {
     let seed = opts.seed.unwrap_or(manifest.build.seed);
     let fingerprint = crate::grounding::dataset_fingerprint(&opts.dir)?;
     let grounding = match &opts.grounding {
-        Some(d) => load_grounder(d)?,
+        Some(d) => load_grounder(d, opts.region_threshold)?,
         None => Grounding::Oracle,
     };
     let scoring = match &opts.scorer {
@@ -1394,6 +1427,13 @@ pub fn benchmark(opts: &BenchOptions) -> Result<BenchReport> {
                 "gravity -y, no table, as in the labels"
             }
         ),
+        format!(
+            "trials: the sampler's trials per instruction (to {} candidates or the {}-trial \
+             cap); ->part: trials to the first candidate with both contacts on the \
+             instructed part by the view's labels (the cap without one), sampling continued \
+             past the candidate stop when needed",
+            opts.detect.max_candidates, opts.detect.max_trials
+        ),
     ];
     match opts.observation {
         Observation::Partial => notes.push(
@@ -1444,7 +1484,7 @@ pub fn print_table(r: &BenchReport) {
         crate::outln!("  note: {n}");
     }
     crate::outln!(
-        "{:<13} {:<15} {:<14} {:<4} {:>15} {:>7} {:>15} {:>7} {:>7}  | paper: agn.  spec.  cost",
+        "{:<13} {:<15} {:<14} {:<4} {:>15} {:>7} {:>15} {:>7} {:>7} {:>7}  | paper: agn.  spec.  cost",
         "model",
         "sampling area",
         "selection",
@@ -1453,7 +1493,8 @@ pub fn print_table(r: &BenchReport) {
         "|d|",
         "part-specific",
         "|d|",
-        "trials"
+        "trials",
+        "->part"
     );
     let d = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
     for row in &r.rows {
@@ -1468,7 +1509,7 @@ pub fn print_table(r: &BenchReport) {
             )
         });
         crate::outln!(
-            "{:<13} {:<15} {:<14} {:<4} {:>15} {:>7} {:>15} {:>7} {:>7.2}  |        {}",
+            "{:<13} {:<15} {:<14} {:<4} {:>15} {:>7} {:>15} {:>7} {:>7.2} {:>7.2}  |        {}",
             c.model,
             c.area.as_str(),
             c.selection.as_str(),
@@ -1484,6 +1525,7 @@ pub fn print_table(r: &BenchReport) {
             ),
             d(row.relative_increase_part_specific),
             m.trial_cost,
+            m.part_trial_cost,
             paper
         );
     }

@@ -464,6 +464,11 @@ enum Command {
         /// A grounding checkpoint folder (train-grounding); default: the ORACLE region.
         #[arg(long)]
         grounding: Option<PathBuf>,
+        /// With --grounding: the model's probability a point must exceed to be in the
+        /// region (0.5 is the model's own cut; higher keeps only its confident core, which
+        /// puts fewer contacts on a neighbouring part at the cost of fewer candidates).
+        #[arg(long, default_value_t = langshape::grasp_bench::DEFAULT_REGION_THRESHOLD)]
+        region_threshold: f32,
         /// A grasp scorer checkpoint folder, or `quality`; default: random selection.
         #[arg(long)]
         scorer: Option<PathBuf>,
@@ -522,6 +527,11 @@ enum Command {
         /// A grounding checkpoint folder; default: the ORACLE region.
         #[arg(long)]
         grounding: Option<PathBuf>,
+        /// With --grounding: the model's probability a point must exceed to be in the
+        /// region (0.5 is the model's own cut; higher keeps only its confident core, which
+        /// puts fewer contacts on a neighbouring part at the cost of fewer candidates).
+        #[arg(long, default_value_t = langshape::grasp_bench::DEFAULT_REGION_THRESHOLD)]
+        region_threshold: f32,
         /// A grasp scorer checkpoint folder, or `quality` (the default until one is wired).
         #[arg(long)]
         scorer: Option<PathBuf>,
@@ -1086,6 +1096,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             row,
             query,
             grounding,
+            region_threshold,
             scorer,
             preview,
             seed,
@@ -1098,6 +1109,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                 row,
                 query,
                 grounding,
+                region_threshold,
                 scorer,
                 preview: preview.clone(),
                 seed,
@@ -1129,6 +1141,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             max_instructions,
             observation,
             grounding,
+            region_threshold,
             scorer,
             seed,
             sampler,
@@ -1148,6 +1161,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                 max_instructions,
                 observation: observation.parse()?,
                 grounding,
+                region_threshold,
                 scorer,
                 seed,
                 detect,

@@ -119,7 +119,7 @@ impl CloudScene<'_> {
         let reach = deepest + gripper.finger_length_m + (half_y * half_y + half_z * half_z).sqrt();
         let reach2 = reach * reach;
         let n_angles = params.approach_angles as usize;
-        let target = params.max_candidates as usize;
+        let target = task.target;
         let tilt_cos = params.approach_tilt_rad.cos();
         let mut near: Vec<u32> = Vec::new();
         let mut local: Vec<Local> = Vec::new();
@@ -247,7 +247,7 @@ impl CloudScene<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{DetectParams, Sampler};
+    use crate::{Candidate, DetectParams, Sampler};
     use langshape_geometry::gripper::GripperConfig;
     use nalgebra::Vector3;
 
@@ -321,6 +321,44 @@ mod tests {
             assert!((ya + 0.5 * c.width_m).abs() < 1e-9 && (yb - 0.5 * c.width_m).abs() < 1e-9);
         }
         assert_eq!(detect(Sampler::ClosingRegion, None, 4), closing);
+    }
+
+    #[test]
+    fn trials_to_first_continues_past_the_candidate_stop_where_the_first_trials_repeat() {
+        let pts = single_view_cube();
+        let gripper = GripperConfig::default();
+        for sampler in [Sampler::ClosingRegion, Sampler::Antipodal] {
+            let params = DetectParams {
+                sampler,
+                ..DetectParams::default()
+            };
+            let scene = CloudScene::new(&pts, &params, Some(EYE)).unwrap();
+            let rng = Rng::from_u64(4);
+            let det = scene
+                .detect(None, &gripper, &params, None, &mut rng.clone())
+                .unwrap();
+            let all = scene
+                .sample(None, &gripper, &params, None, &mut rng.clone(), usize::MAX)
+                .unwrap();
+            let n = det.candidates.len();
+            assert_eq!(all.candidates[..n], det.candidates[..], "{sampler:?}");
+            let cost = |wanted: &dyn Fn(&Candidate) -> bool| {
+                scene
+                    .trials_to_first(&det, None, &gripper, &params, None, rng.clone(), wanted)
+                    .unwrap()
+            };
+            assert_eq!(cost(&|_| false), params.max_trials, "{sampler:?}");
+            if let Some(c) = det.candidates.last() {
+                assert_eq!(cost(&|d| d == c), c.trial, "{sampler:?}");
+            }
+            if sampler == Sampler::ClosingRegion {
+                // The cube's faces give far more than 20 candidates in 150 trials.
+                assert!(!det.cap_reached && all.candidates.len() > n + 10);
+                let later = &all.candidates[n + 10];
+                assert!(later.trial > det.trials);
+                assert_eq!(cost(&|d| d == later), later.trial);
+            }
+        }
     }
 
     #[test]

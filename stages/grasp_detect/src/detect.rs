@@ -117,6 +117,8 @@ pub(crate) struct Task<'a> {
     pub gripper: &'a GripperConfig,
     pub params: &'a DetectParams,
     pub world_from_cloud: Option<&'a Pose>,
+    /// Candidates to stop at (`max_candidates`, or unbounded when continuing a detection).
+    pub target: usize,
 }
 
 /// A direction drawn uniformly over the spherical cap within `acos(cos_min)` of the unit
@@ -379,6 +381,61 @@ impl<'c> CloudScene<'c> {
         world_from_cloud: Option<&Pose>,
         rng: &mut Rng,
     ) -> Result<Detection, DetectError> {
+        self.sample(
+            region,
+            gripper,
+            params,
+            world_from_cloud,
+            rng,
+            params.max_candidates as usize,
+        )
+    }
+
+    /// Sampling trials until the first candidate that `wanted` accepts, at most
+    /// `params.max_trials`: the cost of finding a usable grasp (the paper's trial cost, read
+    /// as the trials "to get a high-quality grasp candidate" for the task at hand). `det` is
+    /// [`Self::detect`]'s result for these arguments and `rng` the stream's state before that
+    /// call. When `det`'s candidates hold none and its trials did not run out, sampling is
+    /// continued past `max_candidates` from `rng`: the sampler's draws do not depend on the
+    /// candidate target, so its first trials repeat `det`'s.
+    #[allow(clippy::too_many_arguments)]
+    pub fn trials_to_first(
+        &self,
+        det: &Detection,
+        region: Option<&[bool]>,
+        gripper: &GripperConfig,
+        params: &DetectParams,
+        world_from_cloud: Option<&Pose>,
+        mut rng: Rng,
+        wanted: impl Fn(&Candidate) -> bool,
+    ) -> Result<u32, DetectError> {
+        let first = |d: &Detection| d.candidates.iter().find(|c| wanted(c)).map(|c| c.trial);
+        if let Some(t) = first(det) {
+            return Ok(t);
+        }
+        if det.cap_reached || det.seed_points == 0 {
+            return Ok(params.max_trials);
+        }
+        let all = self.sample(
+            region,
+            gripper,
+            params,
+            world_from_cloud,
+            &mut rng,
+            usize::MAX,
+        )?;
+        Ok(first(&all).unwrap_or(params.max_trials))
+    }
+
+    pub(crate) fn sample(
+        &self,
+        region: Option<&[bool]>,
+        gripper: &GripperConfig,
+        params: &DetectParams,
+        world_from_cloud: Option<&Pose>,
+        rng: &mut Rng,
+        target: usize,
+    ) -> Result<Detection, DetectError> {
         params.validate()?;
         gripper.validate()?;
         let eligible = self.eligible(region, params.region_radius_m)?;
@@ -399,12 +456,13 @@ impl<'c> CloudScene<'c> {
             gripper,
             params,
             world_from_cloud,
+            target,
         };
         match params.sampler {
             Sampler::Antipodal => self.detect_antipodal(&task, rng, &mut out),
             Sampler::ClosingRegion => self.detect_closing_region(&task, rng, &mut out),
         }
-        out.cap_reached = out.candidates.len() < params.max_candidates as usize;
+        out.cap_reached = out.candidates.len() < target;
         Ok(out)
     }
 
@@ -420,7 +478,7 @@ impl<'c> CloudScene<'c> {
         let cone_cos = 1.0 / (1.0 + params.friction * params.friction).sqrt();
         let lr2 = params.line_radius_m * params.line_radius_m;
         let n_angles = params.approach_angles as usize;
-        let target = params.max_candidates as usize;
+        let target = task.target;
         let rej = &mut out.rejected;
         while out.trials < params.max_trials && out.candidates.len() < target {
             out.trials += 1;

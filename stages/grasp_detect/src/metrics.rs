@@ -11,6 +11,12 @@ pub struct InstructionOutcome {
     pub sampled: bool,
     /// Sampling trials run for it.
     pub trials: u32,
+    /// Sampling trials until the first candidate with both contacts on the instructed part
+    /// (by the observed cloud's ground-truth labels), the cap when none came: what a usable
+    /// grasp of the part cost ([`crate::CloudScene::trials_to_first`]). 0 in reports from
+    /// before it was measured.
+    #[serde(default)]
+    pub trials_to_part: u32,
     pub candidates: u32,
     /// A candidate was chosen and executed in MuJoCo.
     pub executed: bool,
@@ -39,6 +45,10 @@ pub struct ConfigMetrics {
     /// reach 20 candidates or its 150-trial cap; the paper's "how many grasp sampling trials
     /// are needed"); 0 when none was sampled.
     pub trial_cost: f64,
+    /// Mean trials to the first candidate on the instructed part, over the sampled
+    /// instructions (the cap, 150, for one without such a candidate): the cost of a usable
+    /// grasp, which sampling the whole object pays for every candidate that lands elsewhere.
+    pub part_trial_cost: f64,
 }
 
 /// Sums outcomes into rates. Every instruction counts in the denominators.
@@ -50,11 +60,18 @@ pub fn summarize(outcomes: &[InstructionOutcome]) -> ConfigMetrics {
     let lifted = count(&|o| o.executed && o.lifted);
     let part_specific = count(&|o| o.executed && o.lifted && o.on_part);
     let rate = |k: u32| if n == 0 { 0.0 } else { k as f64 / n as f64 };
-    let trials: u64 = outcomes
-        .iter()
-        .filter(|o| o.sampled)
-        .map(|o| o.trials as u64)
-        .sum();
+    let mean_over_sampled = |f: &dyn Fn(&InstructionOutcome) -> u32| {
+        let total: u64 = outcomes
+            .iter()
+            .filter(|o| o.sampled)
+            .map(|o| u64::from(f(o)))
+            .sum();
+        if sampled == 0 {
+            0.0
+        } else {
+            total as f64 / sampled as f64
+        }
+    };
     ConfigMetrics {
         instructions: n,
         sampled,
@@ -63,11 +80,8 @@ pub fn summarize(outcomes: &[InstructionOutcome]) -> ConfigMetrics {
         part_specific,
         part_agnostic_success: rate(lifted),
         part_specific_success: rate(part_specific),
-        trial_cost: if sampled == 0 {
-            0.0
-        } else {
-            trials as f64 / sampled as f64
-        },
+        trial_cost: mean_over_sampled(&|o| o.trials),
+        part_trial_cost: mean_over_sampled(&|o| o.trials_to_part),
     }
 }
 
@@ -99,9 +113,11 @@ mod tests {
 
     #[test]
     fn rates_and_trial_cost_match_a_hand_computed_case() {
-        let o = |sampled, trials, executed, lifted, on_part| InstructionOutcome {
+        let o = |sampled, trials: u32, executed, lifted, on_part| InstructionOutcome {
             sampled,
             trials,
+            // A made-up cost that differs from `trials`, so the two means cannot be mixed up.
+            trials_to_part: trials / 2 + 1,
             candidates: u32::from(executed),
             executed,
             lifted,
@@ -130,6 +146,8 @@ mod tests {
         assert!((m.part_specific_success - 1.0 / 5.0).abs() < 1e-12);
         // (30 + 20 + 40 + 150) / 4 sampled instructions
         assert!((m.trial_cost - 60.0).abs() < 1e-12);
+        // (16 + 11 + 21 + 76) / 4: the unsampled instruction's 1 is not counted
+        assert!((m.part_trial_cost - 31.0).abs() < 1e-12);
         assert!((relative_increase(0.819, 0.633) - 0.186).abs() < 1e-9);
         let empty = summarize(&[]);
         assert_eq!((empty.part_agnostic_success, empty.trial_cost), (0.0, 0.0));
