@@ -1582,6 +1582,7 @@ mod tests {
             sentence_feature_dim: 4,
             fusion_mlp: vec![8],
             seed: 3,
+            batch_norm: false,
         };
         GroundingModel::new(config, &candle_core::Device::Cpu).unwrap()
     }

@@ -462,6 +462,9 @@ pub struct TrainingRecord {
     pub scratch: Option<ScratchTextConfig>,
     /// Zero-grounding's cosine threshold
     pub zero_threshold: f64,
+    /// `[grounding] batch_norm` (absent, i.e. off, in records from before it existed)
+    #[serde(default)]
+    pub batch_norm: bool,
     pub train_examples: usize,
     pub val_examples: usize,
     pub history: Vec<EpochRecord>,
@@ -472,7 +475,7 @@ pub struct TrainingRecord {
 impl TrainingRecord {
     /// The first setting a resumed run does not share with the checkpoint (progress aside).
     fn differing_setting(&self, other: &TrainingRecord) -> Option<&'static str> {
-        let pairs: [(&'static str, bool); 11] = [
+        let pairs: [(&'static str, bool); 12] = [
             ("method", self.method == other.method),
             ("split_mode", self.split_mode == other.split_mode),
             ("modes", self.modes == other.modes),
@@ -490,6 +493,7 @@ impl TrainingRecord {
                 self.max_examples_per_epoch == other.max_examples_per_epoch,
             ),
             ("scratch", self.scratch == other.scratch),
+            ("batch_norm", self.batch_norm == other.batch_norm),
         ];
         pairs.into_iter().find(|(_, same)| !same).map(|(k, _)| k)
     }
@@ -598,6 +602,7 @@ impl Net {
             let mut c = GroundingConfig::paper_2048(text_dim);
             c.num_points = num_points;
             c.seed = record.seed;
+            c.batch_norm = record.batch_norm;
             c
         };
         let mut net = match record.method {
@@ -854,6 +859,7 @@ fn fresh_record(p: &GroundingParams, seed: u64, encoder_dir: &Path) -> Result<Tr
             .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
         scratch,
         zero_threshold: p.zero_threshold,
+        batch_norm: p.batch_norm,
         train_examples: 0,
         val_examples: 0,
         history: Vec::new(),

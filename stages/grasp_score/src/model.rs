@@ -17,9 +17,11 @@
 //! gives the same weights on any machine.
 
 use candle_core::{DType, Device, Module, Tensor, Var};
-use candle_nn::{Init, Linear, Optimizer, VarBuilder, VarMap};
+use candle_nn::{Linear, Optimizer, VarBuilder, VarMap};
 use langshape_geometry::Rng;
 use serde::{Deserialize, Serialize};
+
+use langshape_nn::Mlp;
 
 use crate::ScoreError;
 use crate::crop::GraspCrop;
@@ -174,113 +176,6 @@ impl ScorerConfig {
             EncoderKind::PointNetPlusPlus => self.sa.last().and_then(|l| l.mlp.last()),
         };
         last.copied().unwrap_or(INPUT_CHANNELS)
-    }
-}
-
-/// Batch statistics decay into the running ones by this much per training step (PyTorch's
-/// default, which PointNetGPD trains with).
-const BN_MOMENTUM: f64 = 0.1;
-const BN_EPS: f64 = 1e-5;
-
-/// Batch norm over the rows of a [M, C] tensor: training normalises by the batch's mean and
-/// (biased) variance and folds them into the running statistics, inference uses those.
-#[derive(Debug)]
-struct BatchNorm {
-    weight: Tensor,
-    bias: Tensor,
-    running_mean: Var,
-    running_var: Var,
-}
-
-impl BatchNorm {
-    fn new(width: usize, vb: VarBuilder) -> Result<Self, ScoreError> {
-        let var = |name: &str, value: f64| -> Result<Var, ScoreError> {
-            let t = vb.get_with_hints(width, name, Init::Const(value))?;
-            // A VarBuilder over a VarMap hands out the map's own variable, so `set` on it
-            // is what a checkpoint saves.
-            Ok(Var::from_tensor(&t)?)
-        };
-        Ok(Self {
-            weight: vb.get_with_hints(width, "weight", Init::Const(1.0))?,
-            bias: vb.get_with_hints(width, "bias", Init::Const(0.0))?,
-            running_mean: var("running_mean", 0.0)?,
-            running_var: var("running_var", 1.0)?,
-        })
-    }
-
-    fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor, ScoreError> {
-        let normalised = if train {
-            let rows = x.dim(0)?;
-            let mean = x.mean_keepdim(0)?;
-            let centred = x.broadcast_sub(&mean)?;
-            let var = centred.sqr()?.mean_keepdim(0)?;
-            // The running variance is the unbiased one (one row has none: keep the biased 0).
-            let unbias = if rows > 1 {
-                rows as f64 / (rows - 1) as f64
-            } else {
-                1.0
-            };
-            let decay = |running: &Var, batch: &Tensor, scale: f64| -> Result<(), ScoreError> {
-                let batch = (batch.detach().flatten_all()? * (scale * BN_MOMENTUM))?;
-                running.set(&((running.as_tensor() * (1.0 - BN_MOMENTUM))? + batch)?)?;
-                Ok(())
-            };
-            decay(&self.running_mean, &mean, 1.0)?;
-            decay(&self.running_var, &var, unbias)?;
-            centred.broadcast_div(&(var + BN_EPS)?.sqrt()?)?
-        } else {
-            let width = self.running_mean.dim(0)?;
-            let mean = self.running_mean.as_detached_tensor().reshape((1, width))?;
-            let var = self.running_var.as_detached_tensor().reshape((1, width))?;
-            x.broadcast_sub(&mean)?
-                .broadcast_div(&(var + BN_EPS)?.sqrt()?)?
-        };
-        let width = self.weight.dim(0)?;
-        Ok(normalised
-            .broadcast_mul(&self.weight.reshape((1, width))?)?
-            .broadcast_add(&self.bias.reshape((1, width))?)?)
-    }
-}
-
-/// Shared MLP (Linear, optional batch norm, ReLU per layer) on the last dimension of a 2-D
-/// tensor.
-#[derive(Debug)]
-struct Mlp {
-    layers: Vec<(Linear, Option<BatchNorm>)>,
-}
-
-impl Mlp {
-    fn new(
-        in_dim: usize,
-        widths: &[usize],
-        batch_norm: bool,
-        vb: VarBuilder,
-    ) -> Result<Self, ScoreError> {
-        let mut layers = Vec::with_capacity(widths.len());
-        let mut d = in_dim;
-        for (i, &w) in widths.iter().enumerate() {
-            let linear = candle_nn::linear(d, w, vb.pp(format!("layer{i}")))?;
-            let bn = if batch_norm {
-                Some(BatchNorm::new(w, vb.pp(format!("bn{i}")))?)
-            } else {
-                None
-            };
-            layers.push((linear, bn));
-            d = w;
-        }
-        Ok(Self { layers })
-    }
-
-    fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor, ScoreError> {
-        let mut x = x.clone();
-        for (linear, bn) in &self.layers {
-            x = linear.forward(&x)?;
-            if let Some(bn) = bn {
-                x = bn.forward(&x, train)?;
-            }
-            x = x.relu()?;
-        }
-        Ok(x)
     }
 }
 
@@ -466,7 +361,7 @@ impl ScorerModel {
         names.sort();
         let mut rng = Rng::from_u64(self.config.seed);
         for name in names {
-            if name.split('.').any(|segment| segment.starts_with("bn")) {
+            if langshape_nn::is_batch_norm_var(name) {
                 continue;
             }
             let var = &data[name];

@@ -201,6 +201,7 @@ mod tests {
             sentence_feature_dim: 4,
             fusion_mlp: vec![8],
             seed,
+            batch_norm: false,
         }
     }
 

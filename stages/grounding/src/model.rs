@@ -15,6 +15,8 @@ use candle_nn::{Linear, VarBuilder, VarMap};
 use langshape_geometry::Rng;
 use serde::{Deserialize, Serialize};
 
+use langshape_nn::Mlp;
+
 use crate::GroundingError;
 use crate::optim::{Adam, AdamParams};
 use crate::sampling::{ball_query, farthest_point_sample, three_nn_weights};
@@ -52,6 +54,10 @@ pub struct GroundingConfig {
     /// hidden widths of the fusion MLP before the per-point logit
     pub fusion_mlp: Vec<usize>,
     pub seed: u64,
+    /// Batch norm after every shared-MLP Linear (SA, FP and fusion levels; not the sentence
+    /// FCs or the logit). Absent in configs from before it, which build without it.
+    #[serde(default)]
+    pub batch_norm: bool,
 }
 
 impl GroundingConfig {
@@ -97,6 +103,7 @@ impl GroundingConfig {
             sentence_feature_dim: 128,
             fusion_mlp: vec![128, 64],
             seed: 2026,
+            batch_norm: false,
         }
     }
 
@@ -250,32 +257,6 @@ impl PointHierarchy {
     }
 }
 
-/// Shared MLP (Linear + ReLU per layer) applied to the last dimension of a 2-D tensor.
-#[derive(Debug)]
-struct SharedMlp {
-    layers: Vec<Linear>,
-}
-
-impl SharedMlp {
-    fn new(in_dim: usize, widths: &[usize], vb: VarBuilder) -> Result<Self, GroundingError> {
-        let mut layers = Vec::with_capacity(widths.len());
-        let mut d = in_dim;
-        for (i, &w) in widths.iter().enumerate() {
-            layers.push(candle_nn::linear(d, w, vb.pp(format!("layer{i}")))?);
-            d = w;
-        }
-        Ok(Self { layers })
-    }
-
-    fn forward(&self, x: &Tensor) -> Result<Tensor, GroundingError> {
-        let mut x = x.clone();
-        for l in &self.layers {
-            x = l.forward(&x)?.relu()?;
-        }
-        Ok(x)
-    }
-}
-
 /// A batch ready for the network: hierarchies, the flattened gathers with batch offsets, the
 /// frozen sentence embeddings and the instructed-part masks.
 #[derive(Debug)]
@@ -411,11 +392,11 @@ pub struct GroundingModel {
     pub config: GroundingConfig,
     pub varmap: VarMap,
     device: Device,
-    sa: Vec<SharedMlp>,
-    fp: Vec<SharedMlp>,
+    sa: Vec<Mlp>,
+    fp: Vec<Mlp>,
     text_fc1: Linear,
     text_fc2: Linear,
-    fusion: SharedMlp,
+    fusion: Mlp,
     head: Linear,
 }
 
@@ -431,16 +412,22 @@ impl GroundingModel {
         let mut sa = Vec::with_capacity(config.sa.len());
         for (i, s) in config.sa.iter().enumerate() {
             let in_dim = 3 + level_dims[i];
-            sa.push(SharedMlp::new(in_dim, &s.mlp, vb.pp(format!("sa{i}")))?);
+            sa.push(Mlp::new(
+                in_dim,
+                &s.mlp,
+                config.batch_norm,
+                vb.pp(format!("sa{i}")),
+            )?);
             level_dims.push(*s.mlp.last().unwrap_or(&in_dim));
         }
         let mut fp = Vec::with_capacity(config.fp.len());
         let mut coarse_dim = level_dims[level_dims.len() - 1];
         for (f, fc) in config.fp.iter().enumerate() {
             let skip_dim = level_dims[level_dims.len() - 2 - f];
-            fp.push(SharedMlp::new(
+            fp.push(Mlp::new(
                 coarse_dim + skip_dim,
                 &fc.mlp,
+                config.batch_norm,
                 vb.pp(format!("fp{f}")),
             )?);
             coarse_dim = *fc.mlp.last().unwrap_or(&coarse_dim);
@@ -456,7 +443,12 @@ impl GroundingModel {
             vb.pp("text_fc2"),
         )?;
         let fusion_in = config.point_feature_dim()? + config.sentence_feature_dim;
-        let fusion = SharedMlp::new(fusion_in, &config.fusion_mlp, vb.pp("fusion"))?;
+        let fusion = Mlp::new(
+            fusion_in,
+            &config.fusion_mlp,
+            config.batch_norm,
+            vb.pp("fusion"),
+        )?;
         let head_in = *config.fusion_mlp.last().unwrap_or(&fusion_in);
         let head = candle_nn::linear(head_in, 1, vb.pp("head"))?;
         let model = Self {
@@ -496,8 +488,19 @@ impl GroundingModel {
         Ok(vars)
     }
 
-    /// Per-point features [B, N, point_feature_dim].
+    /// Per-point features [B, N, point_feature_dim] at inference (batch norm by its running
+    /// statistics).
     pub fn point_features(&self, batch: &GroundingBatch) -> Result<Tensor, GroundingError> {
+        self.point_features_t(batch, false)
+    }
+
+    /// [`Self::point_features`]; `train`: batch norm by the batch's statistics, folded into
+    /// the running ones.
+    pub fn point_features_t(
+        &self,
+        batch: &GroundingBatch,
+        train: bool,
+    ) -> Result<Tensor, GroundingError> {
         let b = batch.batch_size;
         let sizes = self.config.level_sizes();
         // features per level as [B * n_level, C]
@@ -514,7 +517,7 @@ impl GroundingModel {
                         .reshape((b * s * k, 3))?;
                     let grouped_feat = prev_feat.index_select(group, 0)?;
                     let x = Tensor::cat(&[&rel, &grouped_feat], 1)?;
-                    let y = mlp.forward(&x)?;
+                    let y = mlp.forward(&x, train)?;
                     let c = y.dim(1)?;
                     y.reshape((b * s, k, c))?.max(1)?
                 }
@@ -522,7 +525,7 @@ impl GroundingModel {
                     // global level: every point of the level, xyz relative to the origin centre
                     let n = sizes[l];
                     let x = Tensor::cat(&[prev_xyz, prev_feat], 1)?;
-                    let y = mlp.forward(&x)?;
+                    let y = mlp.forward(&x, train)?;
                     let c = y.dim(1)?;
                     y.reshape((b, n, c))?.max(1)?
                 }
@@ -538,7 +541,7 @@ impl GroundingModel {
             let gathered = coarse.index_select(idx, 0)?.reshape((b * n_fine, 3, c))?;
             let interpolated = gathered.broadcast_mul(w)?.sum(1)?;
             let x = Tensor::cat(&[&interpolated, &feats[fine_level]], 1)?;
-            coarse = mlp.forward(&x)?;
+            coarse = mlp.forward(&x, train)?;
         }
         let c = coarse.dim(1)?;
         Ok(coarse.reshape((b, sizes[0], c))?)
@@ -551,9 +554,13 @@ impl GroundingModel {
             .forward(&self.text_fc1.forward(embedding)?.relu()?)?)
     }
 
-    /// Per-point logits [B, N] of belonging to the instructed part.
+    /// Per-point logits [B, N] of belonging to the instructed part, at inference.
     pub fn forward(&self, batch: &GroundingBatch) -> Result<Tensor, GroundingError> {
-        let points = self.point_features(batch)?;
+        self.forward_t(batch, false)
+    }
+
+    fn forward_t(&self, batch: &GroundingBatch, train: bool) -> Result<Tensor, GroundingError> {
+        let points = self.point_features_t(batch, train)?;
         let (b, n, c) = points.dims3()?;
         let sentence = self.sentence_features(&batch.sentence_embedding)?;
         let d = sentence.dim(1)?;
@@ -563,17 +570,17 @@ impl GroundingModel {
             .broadcast_as((b, n, d))?
             .contiguous()?;
         let x = Tensor::cat(&[&points, &repeated], 2)?.reshape((b * n, c + d))?;
-        let logits = self.head.forward(&self.fusion.forward(&x)?)?;
+        let logits = self.head.forward(&self.fusion.forward(&x, train)?)?;
         Ok(logits.reshape((b, n))?)
     }
 
-    /// Mean BCE of a labelled batch.
+    /// Mean BCE of a labelled batch, in training mode.
     pub fn loss(&self, batch: &GroundingBatch) -> Result<Tensor, GroundingError> {
         let target = batch
             .target
             .as_ref()
             .ok_or_else(|| GroundingError::Shape("the batch has no masks".into()))?;
-        bce_with_logits(&self.forward(batch)?, target)
+        bce_with_logits(&self.forward_t(batch, true)?, target)
     }
 
     /// Predicted masks (logit > 0, i.e. probability > 0.5) per cloud.
@@ -599,6 +606,11 @@ pub fn seeded_init(varmap: &VarMap, seed: u64, device: &Device) -> Result<(), Gr
     names.sort();
     let mut rng = Rng::from_u64(seed);
     for name in names {
+        // Batch norm keeps its constant start and draws nothing, so a seed gives the same
+        // Linear weights with or without it.
+        if langshape_nn::is_batch_norm_var(name) {
+            continue;
+        }
         let var = &data[name];
         let dims = var.dims().to_vec();
         let fan_in = if dims.len() == 2 {
@@ -683,6 +695,7 @@ mod tests {
             sentence_feature_dim: 16,
             fusion_mlp: vec![32],
             seed: 7,
+            batch_norm: false,
         }
     }
 
@@ -743,17 +756,82 @@ mod tests {
 
     #[test]
     fn training_steps_reduce_the_loss() {
-        let config = tiny_config();
-        let batch = fixed_batch(&config);
-        let mut trainer =
-            Trainer::new(GroundingModel::new(config, &Device::Cpu).unwrap(), 3e-3).unwrap();
-        let first = trainer.step(&batch).unwrap();
-        let mut last = first;
-        for _ in 0..40 {
-            last = trainer.step(&batch).unwrap();
+        for batch_norm in [false, true] {
+            let config = GroundingConfig {
+                batch_norm,
+                ..tiny_config()
+            };
+            let batch = fixed_batch(&config);
+            let mut trainer =
+                Trainer::new(GroundingModel::new(config, &Device::Cpu).unwrap(), 3e-3).unwrap();
+            let first = trainer.step(&batch).unwrap();
+            let mut last = first;
+            for _ in 0..40 {
+                last = trainer.step(&batch).unwrap();
+            }
+            assert!(first.is_finite() && last.is_finite());
+            assert!(
+                last < 0.8 * first,
+                "batch norm {batch_norm}: loss {first} -> {last}"
+            );
         }
-        assert!(first.is_finite() && last.is_finite());
-        assert!(last < 0.8 * first, "loss {first} -> {last}");
+    }
+
+    #[test]
+    fn batch_norm_grounds_a_cloud_alone_as_in_its_batch_and_keeps_the_linear_init() {
+        let plain = GroundingModel::new(tiny_config(), &Device::Cpu).unwrap();
+        let config = GroundingConfig {
+            batch_norm: true,
+            ..tiny_config()
+        };
+        let batch = fixed_batch(&config);
+        let mut t = Trainer::new(
+            GroundingModel::new(config.clone(), &Device::Cpu).unwrap(),
+            3e-3,
+        )
+        .unwrap();
+        // Batch norm adds variables and draws nothing from the seed: the Linear weights start
+        // as without it.
+        let linear = |m: &GroundingModel| -> Vec<(String, Vec<f32>)> {
+            m.sorted_vars()
+                .unwrap()
+                .into_iter()
+                .filter(|(n, _)| !langshape_nn::is_batch_norm_var(n))
+                .map(|(n, v)| (n, v.as_tensor().flatten_all().unwrap().to_vec1().unwrap()))
+                .collect()
+        };
+        assert_eq!(linear(&plain), linear(&t.model));
+        assert!(t.model.sorted_vars().unwrap().len() > plain.sorted_vars().unwrap().len());
+        for _ in 0..5 {
+            t.step(&batch).unwrap();
+        }
+        // Inference uses the running statistics: the first cloud's logits alone equal its
+        // row of the whole batch's.
+        let all = t.model.forward(&batch).unwrap().to_vec2::<f32>().unwrap();
+        let mut rng = Rng::from_u64(11);
+        let cloud: Vec<[f32; 3]> = (0..config.num_points)
+            .map(|_| {
+                [
+                    rng.range(-1.0, 1.0) as f32,
+                    rng.range(-0.5, 0.5) as f32,
+                    rng.range(-0.3, 0.3) as f32,
+                ]
+            })
+            .collect();
+        let cloud = normalize_unit_sphere(&cloud);
+        let hier = [PointHierarchy::build(&cloud, &config).unwrap()];
+        let mut e = vec![0.0f32; config.text_embedding_dim];
+        e[1] = 1.0;
+        let one = GroundingBatch::new(&config, &hier, &[e], None, &Device::Cpu).unwrap();
+        let alone = t.model.forward(&one).unwrap().to_vec2::<f32>().unwrap();
+        for (a, b) in alone[0].iter().zip(&all[0]) {
+            assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+        }
+        // A config from before batch norm (no `batch_norm` key) builds without it.
+        let mut json = serde_json::to_value(tiny_config()).unwrap();
+        json.as_object_mut().unwrap().remove("batch_norm");
+        let old: GroundingConfig = serde_json::from_value(json).unwrap();
+        assert!(!old.batch_norm);
     }
 
     #[test]

@@ -132,6 +132,9 @@ pub struct GroundingParams {
     pub scratch_heads: usize,
     pub scratch_d_model: usize,
     pub scratch_max_tokens: usize,
+    /// Batch norm after every hidden Linear of the point encoder and the fusion MLP (the
+    /// reference PointNet++ has it); off reproduces the models trained before it existed.
+    pub batch_norm: bool,
 }
 
 impl Default for GroundingParams {
@@ -156,6 +159,7 @@ impl Default for GroundingParams {
             scratch_heads: 2,
             scratch_d_model: 128,
             scratch_max_tokens: 48,
+            batch_norm: false,
         }
     }
 }

@@ -83,14 +83,21 @@ impl SegModel {
         self.grounding.point_features(batch)
     }
 
-    /// Per-point class logits [B, N, num_classes].
+    /// Per-point class logits [B, N, num_classes] at inference.
     pub fn logits(&self, batch: &GroundingBatch) -> Result<Tensor, GroundingError> {
-        Ok(self.seg_head.forward(&self.point_features(batch)?)?)
+        self.logits_t(batch, false)
     }
 
-    /// Mean softmax cross-entropy against `labels` [B, N] u32 (see [`labels_tensor`]).
+    fn logits_t(&self, batch: &GroundingBatch, train: bool) -> Result<Tensor, GroundingError> {
+        Ok(self
+            .seg_head
+            .forward(&self.grounding.point_features_t(batch, train)?)?)
+    }
+
+    /// Mean softmax cross-entropy against `labels` [B, N] u32 (see [`labels_tensor`]), in
+    /// training mode.
     pub fn loss(&self, batch: &GroundingBatch, labels: &Tensor) -> Result<Tensor, GroundingError> {
-        let logits = self.logits(batch)?;
+        let logits = self.logits_t(batch, true)?;
         let (b, n, k) = logits.dims3()?;
         if labels.dims() != [b, n] {
             return Err(GroundingError::Shape(format!(
@@ -371,6 +378,7 @@ pub(crate) mod test_batches {
             sentence_feature_dim: 16,
             fusion_mlp: vec![32],
             seed: 7,
+            batch_norm: false,
         }
     }
 
