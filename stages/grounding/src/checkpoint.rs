@@ -269,4 +269,29 @@ mod tests {
         assert_ne!(weights(&loaded), weights(&model));
         assert!(load_checkpoint(&dir.path().join("missing"), &Device::Cpu).is_err());
     }
+
+    #[test]
+    fn batch_norm_running_statistics_survive_a_checkpoint() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut c = config(3);
+        c.batch_norm = true;
+        let model = GroundingModel::new(c, &Device::Cpu).unwrap();
+        // a running variance off its start of 1, as training leaves it
+        let vars = model.sorted_vars().unwrap();
+        let (_, running) = vars
+            .iter()
+            .find(|(n, _)| n.ends_with("running_var"))
+            .unwrap();
+        running.set(&(running.as_tensor() * 3.0).unwrap()).unwrap();
+        let info = CheckpointInfo {
+            dataset_fingerprint: "sha256:abc",
+            epoch: 1,
+            step: 5,
+            training: serde_json::json!({}),
+        };
+        save_checkpoint(&model, None, dir.path(), info).unwrap();
+        let (loaded, meta) = load_checkpoint(dir.path(), &Device::Cpu).unwrap();
+        assert!(meta.config.batch_norm);
+        assert_eq!(weights(&loaded), weights(&model));
+    }
 }
