@@ -658,7 +658,7 @@ impl Trainer {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A small config so the tests run in a second on CPU.
@@ -699,6 +699,20 @@ mod tests {
         }
     }
 
+    /// A box-ish blob of `n` points (2 x 1 x 0.6 before normalising into the unit sphere).
+    pub(crate) fn blob_cloud(rng: &mut Rng, n: usize) -> Vec<[f32; 3]> {
+        let cloud: Vec<[f32; 3]> = (0..n)
+            .map(|_| {
+                [
+                    rng.range(-1.0, 1.0) as f32,
+                    rng.range(-0.5, 0.5) as f32,
+                    rng.range(-0.3, 0.3) as f32,
+                ]
+            })
+            .collect();
+        normalize_unit_sphere(&cloud)
+    }
+
     /// Two clouds (a box-ish blob split by x), each with a mask of its x > 0 half or its
     /// x < 0 half, told apart only by the sentence embedding: the model must use both.
     fn fixed_batch(config: &GroundingConfig) -> GroundingBatch {
@@ -707,16 +721,7 @@ mod tests {
         let mut masks = Vec::new();
         let mut sentences = Vec::new();
         for b in 0..4 {
-            let cloud: Vec<[f32; 3]> = (0..config.num_points)
-                .map(|_| {
-                    [
-                        rng.range(-1.0, 1.0) as f32,
-                        rng.range(-0.5, 0.5) as f32,
-                        rng.range(-0.3, 0.3) as f32,
-                    ]
-                })
-                .collect();
-            let cloud = normalize_unit_sphere(&cloud);
+            let cloud = blob_cloud(&mut rng, config.num_points);
             let positive_side = b % 2 == 0;
             masks.push(
                 cloud
@@ -808,17 +813,7 @@ mod tests {
         // Inference uses the running statistics: the first cloud's logits alone equal its
         // row of the whole batch's.
         let all = t.model.forward(&batch).unwrap().to_vec2::<f32>().unwrap();
-        let mut rng = Rng::from_u64(11);
-        let cloud: Vec<[f32; 3]> = (0..config.num_points)
-            .map(|_| {
-                [
-                    rng.range(-1.0, 1.0) as f32,
-                    rng.range(-0.5, 0.5) as f32,
-                    rng.range(-0.3, 0.3) as f32,
-                ]
-            })
-            .collect();
-        let cloud = normalize_unit_sphere(&cloud);
+        let cloud = blob_cloud(&mut Rng::from_u64(11), config.num_points);
         let hier = [PointHierarchy::build(&cloud, &config).unwrap()];
         let mut e = vec![0.0f32; config.text_embedding_dim];
         e[1] = 1.0;

@@ -352,7 +352,7 @@ fn unit_rows(x: &Tensor) -> Result<Tensor, GroundingError> {
 #[cfg(test)]
 pub(crate) mod test_batches {
     use super::*;
-    use crate::{FpConfig, PointHierarchy, SaConfig, normalize_unit_sphere};
+    use crate::{FpConfig, PointHierarchy, SaConfig};
 
     /// Runs in well under a second on CPU.
     pub(crate) fn tiny_config(text_embedding_dim: usize) -> GroundingConfig {
@@ -394,16 +394,7 @@ pub(crate) mod test_batches {
         let (mut hier, mut masks, mut sentences, mut coords) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for b in 0..clouds {
-            let cloud: Vec<[f32; 3]> = (0..config.num_points)
-                .map(|_| {
-                    [
-                        rng.range(-1.0, 1.0) as f32,
-                        rng.range(-0.5, 0.5) as f32,
-                        rng.range(-0.3, 0.3) as f32,
-                    ]
-                })
-                .collect();
-            let cloud = normalize_unit_sphere(&cloud);
+            let cloud = crate::model::tests::blob_cloud(&mut rng, config.num_points);
             let positive = b.is_multiple_of(2);
             masks.push(cloud.iter().map(|p| (p[0] > 0.0) == positive).collect());
             hier.push(PointHierarchy::build(&cloud, config).unwrap());
