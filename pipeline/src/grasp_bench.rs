@@ -118,8 +118,10 @@ pub const DEFAULT_REGION_THRESHOLD: f32 = crate::ground::DEFAULT_THRESHOLD;
 /// Instructions run in parallel and the model's sentence cache is mutable, so calls take
 /// turns on one loaded model.
 pub fn load_grounder(dir: &Path, threshold: f32) -> Result<Grounding> {
-    if !(0.0..1.0).contains(&threshold) {
-        bail!("--region-threshold {threshold}: a probability in [0, 1), e.g. 0.5");
+    if !(0.0..=1.0).contains(&threshold) {
+        bail!(
+            "--region-threshold {threshold}: a probability between 0 and 1 (default {DEFAULT_REGION_THRESHOLD})"
+        );
     }
     let model = crate::ground::load_model(dir, None)?;
     let name = format!(
@@ -134,9 +136,9 @@ pub fn load_grounder(dir: &Path, threshold: f32) -> Result<Grounding> {
             let mut m = model
                 .lock()
                 .map_err(|_| anyhow::anyhow!("the grounding model's lock was poisoned"))?;
-            let g = crate::ground::ground_loaded(&mut m, sentence, cloud, 2026)?;
-            let mask: Vec<bool> = g.probability.iter().map(|&p| p > threshold).collect();
-            Ok(region_or_best_guess(&g.probability, &mask))
+            let mut g = crate::ground::ground_loaded(&mut m, sentence, cloud, 2026)?;
+            g.set_threshold(cloud, threshold);
+            Ok(region_or_best_guess(&g.probability, &g.mask))
         }),
     })
 }

@@ -16,7 +16,11 @@ pub const BN_EPS: f64 = 1e-5;
 /// Whether a variable belongs to a batch norm built under a `bnI` prefix (as [`Mlp`] names
 /// them): seeded initialisers skip those and leave their constant start.
 pub fn is_batch_norm_var(name: &str) -> bool {
-    name.split('.').any(|segment| segment.starts_with("bn"))
+    name.split('.').any(|segment| {
+        segment
+            .strip_prefix("bn")
+            .is_some_and(|i| !i.is_empty() && i.bytes().all(|b| b.is_ascii_digit()))
+    })
 }
 
 /// Batch norm over the rows of a [M, C] tensor: training normalises by the batch's mean and
@@ -153,5 +157,7 @@ mod tests {
         assert!(lone[0].iter().all(|v| v.is_finite() && v.abs() < 1e-3));
         assert!(is_batch_norm_var("sa0.bn1.running_var"));
         assert!(!is_batch_norm_var("sa0.layer1.weight"));
+        // Only the `bnI` segments the MLP writes: a layer merely named so is not one.
+        assert!(!is_batch_norm_var("scratch_text.bnorm.weight"));
     }
 }
