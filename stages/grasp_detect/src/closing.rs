@@ -119,14 +119,14 @@ impl CloudScene<'_> {
         let reach = deepest + gripper.finger_length_m + (half_y * half_y + half_z * half_z).sqrt();
         let reach2 = reach * reach;
         let n_angles = params.approach_angles as usize;
-        let target = task.target;
+        let until = task.until;
         let tilt_cos = params.approach_tilt_rad.cos();
         let mut near: Vec<u32> = Vec::new();
         let mut local: Vec<Local> = Vec::new();
         let mut poses: Vec<HandPose> = Vec::new();
         let mut angle_used: Vec<bool> = Vec::with_capacity(n_angles);
         let rej = &mut out.rejected;
-        while out.trials < params.max_trials && out.candidates.len() < target {
+        while out.trials < params.max_trials && !until.reached(&out.candidates) {
             out.trials += 1;
             let ia = seeds[rng.below(seeds.len() as u64) as usize];
             let a = p64(&self.points[ia]);
@@ -203,7 +203,7 @@ impl CloudScene<'_> {
             angle_used.resize(n_angles, false);
             let mut kept = 0u32;
             for p in &poses {
-                if kept >= params.hands_per_trial || out.candidates.len() >= target {
+                if kept >= params.hands_per_trial || until.reached(&out.candidates) {
                     break;
                 }
                 if angle_used[p.k as usize] {
@@ -247,6 +247,7 @@ impl CloudScene<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::detect::Until;
     use crate::{Candidate, DetectParams, Sampler};
     use langshape_geometry::gripper::GripperConfig;
     use nalgebra::Vector3;
@@ -338,7 +339,14 @@ mod tests {
                 .detect(None, &gripper, &params, None, &mut rng.clone())
                 .unwrap();
             let all = scene
-                .sample(None, &gripper, &params, None, &mut rng.clone(), usize::MAX)
+                .sample(
+                    None,
+                    &gripper,
+                    &params,
+                    None,
+                    &mut rng.clone(),
+                    Until::Candidates(usize::MAX),
+                )
                 .unwrap();
             let n = det.candidates.len();
             assert_eq!(all.candidates[..n], det.candidates[..], "{sampler:?}");
@@ -357,6 +365,21 @@ mod tests {
                 let later = &all.candidates[n + 10];
                 assert!(later.trial > det.trials);
                 assert_eq!(cost(&|d| d == later), later.trial);
+                // The continued run stops at that candidate: its trials end there.
+                let wanted = |d: &Candidate| d == later;
+                let stopped = scene
+                    .sample(
+                        None,
+                        &gripper,
+                        &params,
+                        None,
+                        &mut rng.clone(),
+                        Until::First(&wanted),
+                    )
+                    .unwrap();
+                assert_eq!(stopped.trials, later.trial);
+                assert_eq!(stopped.candidates.last(), Some(later));
+                assert!(!stopped.cap_reached);
             }
         }
     }

@@ -86,7 +86,8 @@ pub struct Detection {
     pub candidates: Vec<Candidate>,
     /// Sampling trials run (at most `max_trials`).
     pub trials: u32,
-    /// The trial budget ran out before `max_candidates` were found.
+    /// The trial budget ran out before the stop rule was met (`max_candidates` found, for
+    /// [`CloudScene::detect`]).
     pub cap_reached: bool,
     /// Cloud points eligible as seeds (within the region radius of the region; every point
     /// when sampling globally).
@@ -117,8 +118,26 @@ pub(crate) struct Task<'a> {
     pub gripper: &'a GripperConfig,
     pub params: &'a DetectParams,
     pub world_from_cloud: Option<&'a Pose>,
-    /// Candidates to stop at (`max_candidates`, or unbounded when continuing a detection).
-    pub target: usize,
+    /// When sampling stops, besides the trial cap.
+    pub until: Until<'a>,
+}
+
+/// A sampler's stop rule besides `max_trials`: a candidate count, or (continuing a detection
+/// for [`CloudScene::trials_to_first`]) the first candidate a predicate accepts.
+#[derive(Clone, Copy)]
+pub(crate) enum Until<'a> {
+    Candidates(usize),
+    First(&'a dyn Fn(&Candidate) -> bool),
+}
+
+impl Until<'_> {
+    /// Whether sampling stops with `candidates` found so far (the last one just pushed).
+    pub(crate) fn reached(&self, candidates: &[Candidate]) -> bool {
+        match self {
+            Self::Candidates(n) => candidates.len() >= *n,
+            Self::First(wanted) => candidates.last().is_some_and(wanted),
+        }
+    }
 }
 
 /// A direction drawn uniformly over the spherical cap within `acos(cos_min)` of the unit
@@ -387,7 +406,7 @@ impl<'c> CloudScene<'c> {
             params,
             world_from_cloud,
             rng,
-            params.max_candidates as usize,
+            Until::Candidates(params.max_candidates as usize),
         )
     }
 
@@ -396,8 +415,8 @@ impl<'c> CloudScene<'c> {
     /// as the trials "to get a high-quality grasp candidate" for the task at hand). `det` is
     /// [`Self::detect`]'s result for these arguments and `rng` the stream's state before that
     /// call. When `det`'s candidates hold none and its trials did not run out, sampling is
-    /// continued past `max_candidates` from `rng`: the sampler's draws do not depend on the
-    /// candidate target, so its first trials repeat `det`'s.
+    /// continued past `max_candidates` from `rng`, to the first accepted candidate: the
+    /// sampler's draws do not depend on its stop rule, so its first trials repeat `det`'s.
     #[allow(clippy::too_many_arguments)]
     pub fn trials_to_first(
         &self,
@@ -416,15 +435,15 @@ impl<'c> CloudScene<'c> {
         if det.cap_reached || det.seed_points == 0 {
             return Ok(params.max_trials);
         }
-        let all = self.sample(
+        let more = self.sample(
             region,
             gripper,
             params,
             world_from_cloud,
             &mut rng,
-            usize::MAX,
+            Until::First(&wanted),
         )?;
-        Ok(first(&all).unwrap_or(params.max_trials))
+        Ok(first(&more).unwrap_or(params.max_trials))
     }
 
     pub(crate) fn sample(
@@ -434,7 +453,7 @@ impl<'c> CloudScene<'c> {
         params: &DetectParams,
         world_from_cloud: Option<&Pose>,
         rng: &mut Rng,
-        target: usize,
+        until: Until<'_>,
     ) -> Result<Detection, DetectError> {
         params.validate()?;
         gripper.validate()?;
@@ -456,13 +475,13 @@ impl<'c> CloudScene<'c> {
             gripper,
             params,
             world_from_cloud,
-            target,
+            until,
         };
         match params.sampler {
             Sampler::Antipodal => self.detect_antipodal(&task, rng, &mut out),
             Sampler::ClosingRegion => self.detect_closing_region(&task, rng, &mut out),
         }
-        out.cap_reached = out.candidates.len() < target;
+        out.cap_reached = !until.reached(&out.candidates);
         Ok(out)
     }
 
@@ -478,9 +497,9 @@ impl<'c> CloudScene<'c> {
         let cone_cos = 1.0 / (1.0 + params.friction * params.friction).sqrt();
         let lr2 = params.line_radius_m * params.line_radius_m;
         let n_angles = params.approach_angles as usize;
-        let target = task.target;
+        let until = task.until;
         let rej = &mut out.rejected;
-        while out.trials < params.max_trials && out.candidates.len() < target {
+        while out.trials < params.max_trials && !until.reached(&out.candidates) {
             out.trials += 1;
             let ia = seeds[rng.below(seeds.len() as u64) as usize];
             let a = p64(&self.points[ia]);
