@@ -72,7 +72,9 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
         (Some(1), Some(3))
     );
     assert_eq!(meta["config"]["num_points"], 64);
-    assert!(model.join("model.safetensors").is_file());
+    let step_file = |m: &serde_json::Value, key: &str| model.join(m[key].as_str().unwrap());
+    assert!(step_file(&meta, "weights_file").is_file());
+    assert!(step_file(&meta, "optimizer_file").is_file());
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(r["evaluated_on"], "train");
@@ -110,12 +112,23 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
         (Some(2), Some(6))
     );
     assert_eq!(best_meta(&model)["epoch"], 2);
+    // the previous epoch's step files are gone
+    assert_eq!(std::fs::read_dir(&model).unwrap().count(), 4, "{meta}");
     // a finished run trains nothing and leaves the checkpoint as it was
-    let weights = std::fs::read(model.join("model.safetensors")).unwrap();
+    let weights = std::fs::read(step_file(&meta, "weights_file")).unwrap();
     let text = stdout_and_stderr(&langshape(&args("2")));
     assert!(!text.contains("epoch 2/2"), "{text}");
     assert_eq!(
-        std::fs::read(model.join("model.safetensors")).unwrap(),
+        std::fs::read(step_file(&meta, "weights_file")).unwrap(),
+        weights
+    );
+    // the resumed run took the steps of an uninterrupted one (Adam's moments were restored)
+    let straight = tmp.path().join("scorer-straight");
+    let mut two = args("2");
+    two[3] = straight.to_str().unwrap();
+    ok(&two);
+    assert_eq!(
+        std::fs::read(straight.join(meta["weights_file"].as_str().unwrap())).unwrap(),
         weights
     );
 
@@ -215,7 +228,12 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
             serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
         // the one figure that is a timing
         r.as_object_mut().unwrap().remove("train_examples_per_s");
-        (r, std::fs::read(out_dir.join("model.safetensors")).unwrap())
+        let meta: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out_dir.join("checkpoint.json")).unwrap(),
+        )
+        .unwrap();
+        let weights = out_dir.join(meta["weights_file"].as_str().unwrap());
+        (r, std::fs::read(weights).unwrap())
     };
     let (r, weights) = detected("detected-a");
     // at most 20 candidates for each of the mug's two parts (body, handle)

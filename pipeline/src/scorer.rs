@@ -17,9 +17,9 @@ use anyhow::{Context, Result, bail};
 use langshape_geometry::gripper::GripperConfig;
 use langshape_geometry::{Rng, SeedKey, pose_from_row_major};
 use langshape_grasp_score::{
-    CroppedGrasp, EncoderKind, ExampleSource, GraspCrop, ScoreMetrics, Scorer, ScorerBatch,
-    ScorerConfig, ScorerModel, Trainer, crop_in_gripper, load_checkpoint, save_checkpoint,
-    score_metrics,
+    CheckpointInfo, CroppedGrasp, EncoderKind, ExampleSource, GraspCrop, ScoreMetrics, Scorer,
+    ScorerBatch, ScorerConfig, ScorerModel, Trainer, crop_in_gripper, load_checkpoint,
+    load_optimizer_state, save_checkpoint, score_metrics,
 };
 use langshape_schema::CloudKind;
 use rayon::prelude::*;
@@ -354,9 +354,19 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
     let fingerprint = dataset_fingerprint(&opts.dir)?;
     let gripper = dataset_gripper(&opts.dir)?;
     let meta_path = opts.out.join(langshape_grasp_score::checkpoint::META_FILE);
+    let mut moments = None;
     let (model, start_epoch, mut step) = if meta_path.exists() {
         let (model, meta) = load_checkpoint(&opts.out, &candle_core::Device::Cpu)
             .with_context(|| format!("reading the checkpoint in {}", opts.out.display()))?;
+        moments = load_optimizer_state(&opts.out, &meta, &candle_core::Device::Cpu)
+            .with_context(|| format!("reading the optimiser state in {}", opts.out.display()))?
+            .map(|state| (state, meta.step));
+        if moments.is_none() && meta.epoch < p.epochs {
+            eprintln!(
+                "note: {} holds no optimiser state (saved before it was kept): Adam's moments restart",
+                opts.out.display()
+            );
+        }
         if meta.dataset_fingerprint != fingerprint {
             bail!(
                 "{}: checkpoint trained on {} but {} is {fingerprint}; use another --out",
@@ -449,6 +459,11 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         None
     };
     let mut trainer = Trainer::new(model, p.learning_rate)?;
+    if let Some((state, steps)) = &moments {
+        trainer
+            .restore_optimizer(state, *steps)
+            .with_context(|| format!("restoring the optimiser state in {}", opts.out.display()))?;
+    }
     let (mut trained, mut seconds) = (0usize, 0.0f64);
     let training_json = |epoch_metrics: Option<&ScoreMetrics>| {
         serde_json::json!({
@@ -516,26 +531,23 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
                 ""
             }
         );
+        let info = || CheckpointInfo {
+            dataset_fingerprint: &fingerprint,
+            epoch: epoch + 1,
+            step,
+            training: training_json(val.as_ref()),
+        };
         if improved {
             best_auc = auc;
-            save_checkpoint(
-                &trainer.model,
-                &gripper,
-                &best_dir,
-                &fingerprint,
-                epoch + 1,
-                step,
-                training_json(val.as_ref()),
-            )?;
+            // `best/` is for loading, not resuming: no optimiser state.
+            save_checkpoint(&trainer.model, None, &gripper, &best_dir, info())?;
         }
         save_checkpoint(
             &trainer.model,
+            Some(trainer.optimizer()),
             &gripper,
             &opts.out,
-            &fingerprint,
-            epoch + 1,
-            step,
-            training_json(val.as_ref()),
+            info(),
         )?;
     }
     // The report is of the model `out` loads: `best/` (or `out` itself when it predates

@@ -1,16 +1,20 @@
-//! Scorer checkpoints: `model.safetensors` (every trainable variable by name) beside
-//! `checkpoint.json` (the network's [`ScorerConfig`], the gripper whose closing region the
-//! crops used, the caller's dataset fingerprint and training progress).
+//! Scorer checkpoints: `model-STEP.safetensors` (every trainable variable by name),
+//! `optimizer-STEP.safetensors` (Adam's moments) and `checkpoint.json` (the network's
+//! [`ScorerConfig`], the gripper whose closing region the crops used, the caller's dataset
+//! fingerprint, training progress and which step files it describes).
 //!
-//! Each file is written under a temporary name in the folder, fsynced and renamed, the JSON
-//! last, then the folder is fsynced: a reader that finds `checkpoint.json` finds the weights
-//! it describes, and a killed save leaves the previous checkpoint readable.
+//! The step files are written under temporary names, fsynced and renamed, the JSON last, then
+//! the folder is fsynced; files the new JSON does not name are removed only after that: a save
+//! killed at any point leaves the previous checkpoint whole. A checkpoint from before the step
+//! names (`model.safetensors`, no optimiser state) still loads.
 
+use std::collections::HashMap;
 use std::io::Write as _;
 use std::path::Path;
 
-use candle_core::Device;
+use candle_core::{Device, Tensor};
 use langshape_geometry::gripper::GripperConfig;
+use langshape_nn::Adam;
 use serde::{Deserialize, Serialize};
 
 use crate::{ScoreError, ScorerConfig, ScorerModel};
@@ -18,8 +22,13 @@ use crate::{ScoreError, ScorerConfig, ScorerModel};
 pub const CHECKPOINT_VERSION: u32 = 1;
 /// What `checkpoint.json`'s `model` says, so a grounding checkpoint is not taken for a scorer.
 pub const MODEL_KIND: &str = "langshape-grasp-scorer";
-pub const WEIGHTS_FILE: &str = "model.safetensors";
+/// The weights of a checkpoint written before step-named files.
+pub const LEGACY_WEIGHTS_FILE: &str = "model.safetensors";
 pub const META_FILE: &str = "checkpoint.json";
+
+fn legacy_weights_file() -> String {
+    LEGACY_WEIGHTS_FILE.to_owned()
+}
 
 /// What `checkpoint.json` records.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -34,8 +43,24 @@ pub struct CheckpointMeta {
     /// Epochs and optimiser steps completed.
     pub epoch: u32,
     pub step: u64,
+    /// The weights file beside this one.
+    #[serde(default = "legacy_weights_file")]
+    pub weights_file: String,
+    /// Adam's moments after `step` updates (absent when saved without the optimiser, and in
+    /// checkpoints from before they were kept).
+    #[serde(default)]
+    pub optimizer_file: Option<String>,
     /// The caller's training options and last metrics, kept for the record.
     #[serde(default)]
+    pub training: serde_json::Value,
+}
+
+/// The progress a checkpoint records.
+#[derive(Debug, Clone)]
+pub struct CheckpointInfo<'a> {
+    pub dataset_fingerprint: &'a str,
+    pub epoch: u32,
+    pub step: u64,
     pub training: serde_json::Value,
 }
 
@@ -52,47 +77,86 @@ fn sync_file(path: &Path) -> Result<(), ScoreError> {
         .map_err(io(path))
 }
 
-/// Writes the model's weights and the metadata into `dir` (created if missing).
+/// Writes `name` in `dir` through a fsynced temporary.
+fn commit(
+    dir: &Path,
+    name: &str,
+    write: impl FnOnce(&Path) -> Result<(), ScoreError>,
+) -> Result<(), ScoreError> {
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    write(&tmp)?;
+    sync_file(&tmp)?;
+    let path = dir.join(name);
+    std::fs::rename(&tmp, &path).map_err(io(&path))
+}
+
+/// Writes the model's weights, the optimiser's moments (if given) and the metadata into
+/// `dir` (created if missing).
 pub fn save_checkpoint(
     model: &ScorerModel,
+    optimizer: Option<&Adam>,
     gripper: &GripperConfig,
     dir: &Path,
-    dataset_fingerprint: &str,
-    epoch: u32,
-    step: u64,
-    training: serde_json::Value,
+    info: CheckpointInfo<'_>,
 ) -> Result<CheckpointMeta, ScoreError> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let weights_file = format!("model-{:08}.safetensors", info.step);
+    commit(dir, &weights_file, |tmp| Ok(model.varmap.save(tmp)?))?;
+    let optimizer_file = match optimizer {
+        Some(adam) => {
+            let name = format!("optimizer-{:08}.safetensors", info.step);
+            commit(dir, &name, |tmp| {
+                Ok(candle_core::safetensors::save(&adam.state(), tmp)?)
+            })?;
+            Some(name)
+        }
+        None => None,
+    };
     let meta = CheckpointMeta {
         model: MODEL_KIND.to_owned(),
         checkpoint_version: CHECKPOINT_VERSION,
         config: model.config.clone(),
         gripper: gripper.clone(),
-        dataset_fingerprint: dataset_fingerprint.to_owned(),
-        epoch,
-        step,
-        training,
+        dataset_fingerprint: info.dataset_fingerprint.to_owned(),
+        epoch: info.epoch,
+        step: info.step,
+        weights_file,
+        optimizer_file,
+        training: info.training,
     };
-    let pid = std::process::id();
-    let weights = dir.join(WEIGHTS_FILE);
-    let weights_tmp = dir.join(format!(".{WEIGHTS_FILE}.tmp-{pid}"));
-    model.varmap.save(&weights_tmp)?;
-    sync_file(&weights_tmp)?;
-    std::fs::rename(&weights_tmp, &weights).map_err(io(&weights))?;
     let meta_path = dir.join(META_FILE);
-    let meta_tmp = dir.join(format!(".{META_FILE}.tmp-{pid}"));
     let text = serde_json::to_string_pretty(&meta).map_err(|source| ScoreError::Json {
         path: meta_path.clone(),
         source,
     })?;
-    let mut f = std::fs::File::create(&meta_tmp).map_err(io(&meta_tmp))?;
-    f.write_all(text.as_bytes())
-        .and_then(|()| f.write_all(b"\n"))
-        .and_then(|()| f.sync_all())
-        .map_err(io(&meta_tmp))?;
-    std::fs::rename(&meta_tmp, &meta_path).map_err(io(&meta_path))?;
+    commit(dir, META_FILE, |tmp| {
+        let mut f = std::fs::File::create(tmp).map_err(io(tmp))?;
+        f.write_all(text.as_bytes())
+            .and_then(|()| f.write_all(b"\n"))
+            .map_err(io(tmp))
+    })?;
     sync_file(dir)?;
+    remove_stale(dir, &meta)?;
     Ok(meta)
+}
+
+/// Deletes weight and optimiser files (and temporaries) the committed meta does not name.
+fn remove_stale(dir: &Path, meta: &CheckpointMeta) -> Result<(), ScoreError> {
+    let keep = [
+        Some(meta.weights_file.as_str()),
+        meta.optimizer_file.as_deref(),
+    ];
+    for entry in std::fs::read_dir(dir).map_err(io(dir))? {
+        let entry = entry.map_err(io(dir))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let ours = (name.starts_with("model") || name.starts_with("optimizer-"))
+            && name.ends_with(".safetensors")
+            || name.starts_with('.') && name.contains(".tmp-");
+        if ours && entry.path().is_file() && !keep.contains(&Some(name.as_str())) {
+            std::fs::remove_file(entry.path()).map_err(io(&entry.path()))?;
+        }
+    }
+    Ok(())
 }
 
 /// Reads `checkpoint.json` alone (no weights).
@@ -129,7 +193,7 @@ pub fn load_checkpoint(
     let mut model = ScorerModel::new(meta.config.clone(), device)?;
     // VarMap::load overwrites every existing variable by name and fails on a missing one, so
     // weights of another architecture cannot load half-way
-    let weights = dir.join(WEIGHTS_FILE);
+    let weights = dir.join(&meta.weights_file);
     model.varmap.load(&weights).map_err(|e| {
         ScoreError::Config(format!(
             "{}: {e} (the weights do not match checkpoint.json)",
@@ -137,6 +201,19 @@ pub fn load_checkpoint(
         ))
     })?;
     Ok((model, meta))
+}
+
+/// The optimiser moments a checkpoint saved (none in one saved without them), for
+/// [`crate::Trainer::restore_optimizer`].
+pub fn load_optimizer_state(
+    dir: &Path,
+    meta: &CheckpointMeta,
+    device: &Device,
+) -> Result<Option<HashMap<String, Tensor>>, ScoreError> {
+    meta.optimizer_file
+        .as_ref()
+        .map(|name| Ok(candle_core::safetensors::load(dir.join(name), device)?))
+        .transpose()
 }
 
 #[cfg(test)]
@@ -164,9 +241,21 @@ mod tests {
             max_opening_m: 0.07,
             ..GripperConfig::default()
         };
+        let info = |dataset_fingerprint, epoch, step, training| CheckpointInfo {
+            dataset_fingerprint,
+            epoch,
+            step,
+            training,
+        };
         let training = serde_json::json!({"split_mode": "part_wise"});
-        let saved =
-            save_checkpoint(&model, &gripper, dir.path(), "sha256:abc", 2, 40, training).unwrap();
+        let saved = save_checkpoint(
+            &model,
+            None,
+            &gripper,
+            dir.path(),
+            info("sha256:abc", 2, 40, training),
+        )
+        .unwrap();
         let (loaded, meta) = load_checkpoint(dir.path(), &Device::Cpu).unwrap();
         assert_eq!(meta, saved);
         assert_eq!(meta.gripper.max_opening_m, 0.07);
@@ -184,16 +273,21 @@ mod tests {
         let other = ScorerModel::new(config, &Device::Cpu).unwrap();
         save_checkpoint(
             &other,
+            None,
             &gripper,
             dir.path(),
-            "x",
-            0,
-            0,
-            serde_json::Value::Null,
+            info("x", 3, 41, serde_json::Value::Null),
         )
         .unwrap();
         let (loaded, _) = load_checkpoint(dir.path(), &Device::Cpu).unwrap();
         assert_eq!(weights(&loaded), weights(&other));
+        // the previous step's weights are gone once the new meta names its own
+        let mut names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert_eq!(names, [META_FILE, "model-00000041.safetensors"]);
         assert!(load_checkpoint(&dir.path().join("missing"), &Device::Cpu).is_err());
         // a checkpoint of another model kind is refused by name
         let text = std::fs::read_to_string(dir.path().join(META_FILE)).unwrap();
@@ -207,5 +301,41 @@ mod tests {
         };
         let e = e.to_string();
         assert!(e.contains("not a grasp scorer"), "{e}");
+    }
+
+    #[test]
+    fn a_checkpoint_from_before_step_named_files_loads() {
+        let dir = tempfile::tempdir().unwrap();
+        let model =
+            ScorerModel::new(ScorerConfig::new(EncoderKind::PointNet), &Device::Cpu).unwrap();
+        let info = CheckpointInfo {
+            dataset_fingerprint: "d",
+            epoch: 1,
+            step: 7,
+            training: serde_json::Value::Null,
+        };
+        let meta =
+            save_checkpoint(&model, None, &GripperConfig::default(), dir.path(), info).unwrap();
+        // What such a folder held: `model.safetensors` and a JSON naming no file.
+        std::fs::rename(
+            dir.path().join(&meta.weights_file),
+            dir.path().join(LEGACY_WEIGHTS_FILE),
+        )
+        .unwrap();
+        let mut json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join(META_FILE)).unwrap())
+                .unwrap();
+        let o = json.as_object_mut().unwrap();
+        o.remove("weights_file");
+        o.remove("optimizer_file");
+        std::fs::write(dir.path().join(META_FILE), json.to_string()).unwrap();
+        let (loaded, meta) = load_checkpoint(dir.path(), &Device::Cpu).unwrap();
+        assert_eq!(meta.weights_file, LEGACY_WEIGHTS_FILE);
+        assert_eq!(weights(&loaded), weights(&model));
+        assert!(
+            load_optimizer_state(dir.path(), &meta, &Device::Cpu)
+                .unwrap()
+                .is_none()
+        );
     }
 }

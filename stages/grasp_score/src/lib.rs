@@ -20,7 +20,10 @@ pub mod params;
 pub mod sampling;
 pub mod scorer;
 
-pub use checkpoint::{CheckpointMeta, load_checkpoint, read_meta, save_checkpoint};
+pub use checkpoint::{
+    CheckpointInfo, CheckpointMeta, load_checkpoint, load_optimizer_state, read_meta,
+    save_checkpoint,
+};
 pub use crop::{ClosingRegion, CroppedGrasp, GraspCrop, crop_in_gripper};
 pub use metrics::{ScoreMetrics, score_metrics};
 pub use model::{
@@ -40,6 +43,8 @@ pub enum ScoreError {
     Config(String),
     #[error("candle: {0}")]
     Candle(#[from] candle_core::Error),
+    #[error(transparent)]
+    Adam(#[from] langshape_nn::AdamError),
     #[error("{path}: {source}")]
     Io {
         path: std::path::PathBuf,

@@ -16,12 +16,14 @@
 //! (candle's CPU generator cannot be seeded), the same scheme as the grounding model: a seed
 //! gives the same weights on any machine.
 
+use std::collections::HashMap;
+
 use candle_core::{DType, Device, Module, Tensor, Var};
-use candle_nn::{Linear, Optimizer, VarBuilder, VarMap};
+use candle_nn::{Linear, VarBuilder, VarMap};
 use langshape_geometry::Rng;
 use serde::{Deserialize, Serialize};
 
-use langshape_nn::Mlp;
+use langshape_nn::{Adam, AdamParams, Mlp};
 
 use crate::ScoreError;
 use crate::crop::GraspCrop;
@@ -498,21 +500,19 @@ impl ScorerModel {
     }
 }
 
-/// Adam (candle's AdamW with zero weight decay, i.e. plain Adam as in the paper).
+/// Adam as in the paper (no weight decay), with moments a checkpoint keeps
+/// ([`langshape_nn::Adam`]), so a resumed training takes the steps an uninterrupted one would.
 pub struct Trainer {
     pub model: ScorerModel,
-    optimizer: candle_nn::AdamW,
+    optimizer: Adam,
 }
 
 impl Trainer {
     pub fn new(model: ScorerModel, learning_rate: f64) -> Result<Self, ScoreError> {
-        let vars = model.sorted_vars()?.into_iter().map(|(_, v)| v).collect();
-        let params = candle_nn::ParamsAdamW {
-            lr: learning_rate,
-            weight_decay: 0.0,
-            ..Default::default()
-        };
-        let optimizer = candle_nn::AdamW::new(vars, params)?;
+        let optimizer = Adam::new(
+            model.sorted_vars()?,
+            AdamParams::with_learning_rate(learning_rate),
+        )?;
         Ok(Self { model, optimizer })
     }
 
@@ -521,6 +521,20 @@ impl Trainer {
         let loss = self.model.loss(batch)?;
         self.optimizer.backward_step(&loss)?;
         Ok(loss.to_scalar::<f32>()?)
+    }
+
+    /// The optimiser, for a checkpoint.
+    pub fn optimizer(&self) -> &Adam {
+        &self.optimizer
+    }
+
+    /// Restores moments a checkpoint saved after `steps` updates.
+    pub fn restore_optimizer(
+        &mut self,
+        state: &HashMap<String, Tensor>,
+        steps: u64,
+    ) -> Result<(), ScoreError> {
+        Ok(self.optimizer.load_state(state, steps)?)
     }
 }
 
@@ -724,6 +738,47 @@ mod tests {
         let a = weights(5);
         assert_eq!(a, weights(5));
         assert_ne!(a, weights(6));
+    }
+
+    #[test]
+    fn a_training_resumed_from_its_checkpoint_takes_the_uninterrupted_steps() {
+        use crate::checkpoint::{
+            CheckpointInfo, load_checkpoint, load_optimizer_state, save_checkpoint,
+        };
+        let c = small(EncoderKind::PointNet);
+        let b = batch(&c);
+        let trainer = || Trainer::new(ScorerModel::new(c.clone(), &Device::Cpu).unwrap(), 5e-3);
+        let mut straight = trainer().unwrap();
+        for _ in 0..6 {
+            straight.step(&b).unwrap();
+        }
+        let resumed = |with_moments: bool| {
+            let mut t = trainer().unwrap();
+            for _ in 0..3 {
+                t.step(&b).unwrap();
+            }
+            let dir = tempfile::tempdir().unwrap();
+            let info = CheckpointInfo {
+                dataset_fingerprint: "d",
+                epoch: 1,
+                step: 3,
+                training: serde_json::Value::Null,
+            };
+            let optimizer = with_moments.then(|| t.optimizer());
+            save_checkpoint(&t.model, optimizer, &Default::default(), dir.path(), info).unwrap();
+            let (model, meta) = load_checkpoint(dir.path(), &Device::Cpu).unwrap();
+            let mut t = Trainer::new(model, 5e-3).unwrap();
+            if let Some(state) = load_optimizer_state(dir.path(), &meta, &Device::Cpu).unwrap() {
+                t.restore_optimizer(&state, meta.step).unwrap();
+            }
+            for _ in 0..3 {
+                t.step(&b).unwrap();
+            }
+            t.model.named_values()
+        };
+        assert_eq!(resumed(true), straight.model.named_values());
+        // Restarting Adam's moments (what candle-nn's AdamW allowed) lands elsewhere.
+        assert_ne!(resumed(false), straight.model.named_values());
     }
 
     #[test]

@@ -13,8 +13,8 @@ use std::path::Path;
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
-use crate::optim::Adam;
 use crate::{GroundingConfig, GroundingError, GroundingModel};
+use langshape_nn::Adam;
 
 pub const CHECKPOINT_VERSION: u32 = 2;
 pub const META_FILE: &str = "checkpoint.json";
@@ -239,7 +239,7 @@ mod tests {
         };
         let adam = Adam::new(
             model.sorted_vars().unwrap(),
-            crate::optim::AdamParams::with_learning_rate(1e-3),
+            langshape_nn::AdamParams::with_learning_rate(1e-3),
         )
         .unwrap();
         let saved =

@@ -8,7 +8,6 @@
 //!   the fusion MLP with a per-point logit, the BCE loss and an Adam trainer, on candle;
 //! * [`text`]: the frozen BERT-family sentence encoder (all-MiniLM-L6-v2 by default) through
 //!   candle-transformers' `BertModel` with masked mean pooling;
-//! * [`optim`]: Adam with its moments as named tensors (checkpointed, so resume is exact);
 //! * [`params`]: the `[grounding]` manifest section (method, split, modes, input, the
 //!   paper's hyper-parameters);
 //! * [`metrics`]: the paper's Accuracy, Part / Object / Instance avg IoU;
@@ -23,7 +22,6 @@
 pub mod checkpoint;
 pub mod metrics;
 pub mod model;
-pub mod optim;
 pub mod params;
 pub mod sampling;
 pub mod scratch;
@@ -34,12 +32,12 @@ pub use checkpoint::{
     CheckpointInfo, CheckpointMeta, load_checkpoint, load_optimizer_state, read_meta,
     save_checkpoint,
 };
+pub use langshape_nn::{Adam, AdamParams};
 pub use metrics::{GroundingMetrics, MetricsReport, sample_iou};
 pub use model::{
     FpConfig, GroundingBatch, GroundingConfig, GroundingModel, PointHierarchy, SaConfig, Trainer,
     bce_with_logits, normalize_unit_sphere, seeded_init,
 };
-pub use optim::{Adam, AdamParams};
 pub use params::{GroundingParams, InputKind, Method};
 pub use scratch::{ScratchTextConfig, ScratchTextEncoder, ScratchTokenizer};
 pub use text::{SentenceEncoder, minilm_dir_in_venv};
@@ -59,6 +57,8 @@ pub enum GroundingError {
     Config(String),
     #[error("candle: {0}")]
     Candle(#[from] candle_core::Error),
+    #[error(transparent)]
+    Adam(#[from] langshape_nn::AdamError),
     #[error("tokenizer: {0}")]
     Tokenizer(String),
     #[error("{path}: {source}")]

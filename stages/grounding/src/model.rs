@@ -18,8 +18,8 @@ use serde::{Deserialize, Serialize};
 use langshape_nn::Mlp;
 
 use crate::GroundingError;
-use crate::optim::{Adam, AdamParams};
 use crate::sampling::{ball_query, farthest_point_sample, three_nn_weights};
+use langshape_nn::{Adam, AdamParams};
 
 /// One set-abstraction level: `npoint` FPS centres (None: one group of all points, the
 /// global feature), balls of `radius` (unit-sphere units) with `nsample` neighbours, and

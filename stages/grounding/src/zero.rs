@@ -141,15 +141,15 @@ pub fn labels_tensor(labels: &[Vec<u8>], device: &Device) -> Result<Tensor, Grou
 /// Adam (the crate's, with checkpointable moments) over the segmentation model.
 pub struct SegTrainer {
     pub model: SegModel,
-    pub optimizer: crate::optim::Adam,
+    pub optimizer: langshape_nn::Adam,
 }
 
 impl SegTrainer {
     pub fn new(model: SegModel, learning_rate: f64) -> Result<Self, GroundingError> {
         // sorted_vars reads the shared map, so seg_head is included
-        let optimizer = crate::optim::Adam::new(
+        let optimizer = langshape_nn::Adam::new(
             model.grounding.sorted_vars()?,
-            crate::optim::AdamParams::with_learning_rate(learning_rate),
+            langshape_nn::AdamParams::with_learning_rate(learning_rate),
         )?;
         Ok(Self { model, optimizer })
     }

@@ -8,7 +8,14 @@ use std::collections::HashMap;
 
 use candle_core::{Tensor, Var};
 
-use crate::GroundingError;
+/// Why an optimiser state does not load, or a step failed.
+#[derive(Debug, thiserror::Error)]
+pub enum AdamError {
+    #[error("optimiser state: {0}")]
+    State(String),
+    #[error("candle: {0}")]
+    Candle(#[from] candle_core::Error),
+}
 
 /// The paper's optimiser settings (PyTorch's defaults besides the learning rate).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,7 +48,7 @@ pub struct Adam {
 
 impl Adam {
     /// Fresh zero moments for `vars` (sorted by name here, whatever order they come in).
-    pub fn new(mut vars: Vec<(String, Var)>, params: AdamParams) -> Result<Self, GroundingError> {
+    pub fn new(mut vars: Vec<(String, Var)>, params: AdamParams) -> Result<Self, AdamError> {
         vars.sort_by(|a, b| a.0.cmp(&b.0));
         let first_moment = vars
             .iter()
@@ -67,7 +74,7 @@ impl Adam {
     }
 
     /// Back-propagates `loss` and applies one update to every variable that got a gradient.
-    pub fn backward_step(&mut self, loss: &Tensor) -> Result<(), GroundingError> {
+    pub fn backward_step(&mut self, loss: &Tensor) -> Result<(), AdamError> {
         let grads = loss.backward()?;
         self.steps += 1;
         let p = self.params;
@@ -106,19 +113,19 @@ impl Adam {
         &mut self,
         state: &HashMap<String, Tensor>,
         steps: u64,
-    ) -> Result<(), GroundingError> {
+    ) -> Result<(), AdamError> {
         for (i, (name, var)) in self.vars.iter().enumerate() {
             for (prefix, slot) in [
                 ("m", &mut self.first_moment[i]),
                 ("v", &mut self.second_moment[i]),
             ] {
                 let key = format!("{prefix}.{name}");
-                let t = state.get(&key).ok_or_else(|| {
-                    GroundingError::Config(format!("optimiser state has no `{key}`"))
-                })?;
+                let t = state
+                    .get(&key)
+                    .ok_or_else(|| AdamError::State(format!("no `{key}`")))?;
                 if t.dims() != var.dims() {
-                    return Err(GroundingError::Shape(format!(
-                        "optimiser state `{key}` is {:?}, the variable {:?}",
+                    return Err(AdamError::State(format!(
+                        "`{key}` is {:?}, the variable {:?}",
                         t.dims(),
                         var.dims()
                     )));

@@ -1,9 +1,13 @@
 //! Network layers shared by the grounding model and the grasp scorer (both PointNet++-style
 //! encoders on candle): batch norm with running statistics, which candle-nn's own lacks in a
-//! form whose statistics a `VarMap` checkpoint saves.
+//! form whose statistics a `VarMap` checkpoint saves, and Adam with its moments as named
+//! tensors, which candle-nn's `AdamW` keeps private (so a resumed training would restart them).
 //!
 //! Pure: tensors in, tensors out; no files, no seeds (the constant start draws nothing from
 //! a model's seeded initialiser, so a seed gives the same Linear weights with or without it).
+
+mod adam;
+pub use adam::{Adam, AdamError, AdamParams};
 
 use candle_core::{Result, Tensor, Var};
 use candle_nn::{Init, VarBuilder};
