@@ -1,7 +1,7 @@
 //! Timings of the grounding crate's hot paths (not a test): FPS, ball query and 3-NN on a
 //! 2,048-point cloud, the hierarchy of the default config, and forward / forward+backward+Adam
-//! of the default 2,048-point model on a batch.
-//! `cargo run --release -p langshape-grounding --example grounding_bench -- [BATCH]`
+//! of the default 2,048-point model on a batch (with `bn`: the model with batch norm).
+//! `cargo run --release -p langshape-grounding --example grounding_bench -- [BATCH] [bn]`
 
 use std::time::Instant;
 
@@ -29,7 +29,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     } else {
         Device::Cpu
     };
-    let config = GroundingConfig::paper_2048(384);
+    let mut config = GroundingConfig::paper_2048(384);
+    config.batch_norm = std::env::args().nth(2).as_deref() == Some("bn");
     let mut rng = Rng::from_u64(1);
     let clouds: Vec<Vec<[f32; 3]>> = (0..batch_size)
         .map(|_| {
@@ -84,6 +85,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|c| c.iter().map(|p| p[0] > 0.0).collect())
         .collect();
     let batch = GroundingBatch::new(&config, &hierarchies, &sentences, Some(&masks), &device)?;
+    let config_bn = config.batch_norm;
     let model = GroundingModel::new(config, &device)?;
     let fwd = best_of(3, || {
         model.forward(&batch).map(|_| ()).unwrap_or(());
@@ -92,7 +94,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut losses = Vec::new();
     let step = best_of(3, || losses.push(trainer.step(&batch).unwrap_or(f32::NAN)));
     println!(
-        "batch {batch_size} x 2048 on {device:?}: forward {:.3} s, forward+backward+Adam {:.3} s ({:.1} ms per cloud); losses {losses:?}",
+        "batch {batch_size} x 2048 on {device:?}, batch norm {}: forward {:.3} s, forward+backward+Adam {:.3} s ({:.1} ms per cloud); losses {losses:?}",
+        config_bn,
         fwd,
         step,
         step * 1e3 / batch_size as f64

@@ -7,9 +7,10 @@
 //! a model's seeded initialiser, so a seed gives the same Linear weights with or without it).
 
 mod adam;
+mod fused;
 pub use adam::{Adam, AdamError, AdamParams};
 
-use candle_core::{Result, Tensor, Var};
+use candle_core::{DType, Result, Tensor, Var};
 use candle_nn::{Init, VarBuilder};
 
 /// Batch statistics decay into the running ones by this much per training step (PyTorch's
@@ -55,7 +56,49 @@ impl BatchNorm {
     }
 
     pub fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
-        let normalised = if train {
+        if train && x.device().is_cpu() && x.dtype() == DType::F32 && x.rank() == 2 {
+            return self.forward_train_fused(&x.contiguous()?);
+        }
+        self.forward_composed(x, train)
+    }
+
+    /// Training on the CPU: [`fused`]'s kernels, the same arithmetic as
+    /// [`Self::forward_composed`] in fewer sweeps over the batch.
+    fn forward_train_fused(&self, x: &Tensor) -> Result<Tensor> {
+        let rows = x.dim(0)?;
+        let stats = x.apply_op1_no_bwd(&fused::ChannelStats)?;
+        let unbias = if rows > 1 {
+            rows as f64 / (rows - 1) as f64
+        } else {
+            1.0
+        };
+        self.decay(&stats.get(0)?, &stats.get(1)?, unbias)?;
+        let moments = stats.to_vec2::<f32>()?;
+        let inv_std = moments[1]
+            .iter()
+            .map(|&v| 1.0 / (f64::from(v) + BN_EPS).sqrt() as f32)
+            .collect();
+        let op = fused::Normalize {
+            mean: moments[0].clone(),
+            inv_std,
+        };
+        x.apply_op3(&self.weight, &self.bias, op)
+    }
+
+    /// Folds a batch's mean and variance (times `unbias`) into the running statistics.
+    fn decay(&self, mean: &Tensor, var: &Tensor, unbias: f64) -> Result<()> {
+        let decay = |running: &Var, batch: &Tensor, scale: f64| -> Result<()> {
+            let batch = (batch.detach().flatten_all()? * (scale * BN_MOMENTUM))?;
+            running.set(&((running.as_tensor() * (1.0 - BN_MOMENTUM))? + batch)?)
+        };
+        decay(&self.running_mean, mean, 1.0)?;
+        decay(&self.running_var, var, unbias)
+    }
+
+    /// Any device: candle's own operations (also the reference the fused pass is tested on).
+    fn forward_composed(&self, x: &Tensor, train: bool) -> Result<Tensor> {
+        let width = self.weight.dim(0)?;
+        let (centred, var) = if train {
             let rows = x.dim(0)?;
             let mean = x.mean_keepdim(0)?;
             let centred = x.broadcast_sub(&mean)?;
@@ -66,23 +109,21 @@ impl BatchNorm {
             } else {
                 1.0
             };
-            let decay = |running: &Var, batch: &Tensor, scale: f64| -> Result<()> {
-                let batch = (batch.detach().flatten_all()? * (scale * BN_MOMENTUM))?;
-                running.set(&((running.as_tensor() * (1.0 - BN_MOMENTUM))? + batch)?)
-            };
-            decay(&self.running_mean, &mean, 1.0)?;
-            decay(&self.running_var, &var, unbias)?;
-            centred.broadcast_div(&(var + BN_EPS)?.sqrt()?)?
+            self.decay(&mean, &var, unbias)?;
+            (centred, var)
         } else {
-            let width = self.running_mean.dim(0)?;
             let mean = self.running_mean.as_detached_tensor().reshape((1, width))?;
             let var = self.running_var.as_detached_tensor().reshape((1, width))?;
-            x.broadcast_sub(&mean)?
-                .broadcast_div(&(var + BN_EPS)?.sqrt()?)?
+            (x.broadcast_sub(&mean)?, var)
         };
-        let width = self.weight.dim(0)?;
-        normalised
-            .broadcast_mul(&self.weight.reshape((1, width))?)?
+        // The scale on the [1, C] statistics: one full-size product instead of a division
+        // and a product.
+        let scale = self
+            .weight
+            .reshape((1, width))?
+            .broadcast_div(&(var + BN_EPS)?.sqrt()?)?;
+        centred
+            .broadcast_mul(&scale)?
             .broadcast_add(&self.bias.reshape((1, width))?)
     }
 }
@@ -132,6 +173,94 @@ mod tests {
     use super::*;
     use candle_core::{DType, Device};
     use candle_nn::VarMap;
+
+    #[test]
+    fn the_fused_training_pass_matches_candles_operations_and_their_gradients() {
+        let dev = Device::Cpu;
+        let c = 5;
+        let norm = |rows: usize| {
+            let varmap = VarMap::new();
+            let bn = BatchNorm::new(c, VarBuilder::from_varmap(&varmap, DType::F32, &dev)).unwrap();
+            let set = |name: &str, f: &dyn Fn(f32) -> f32| {
+                let v: Vec<f32> = (0..c).map(|j| f(j as f32)).collect();
+                varmap.data().lock().unwrap()[name]
+                    .set(&Tensor::new(v, &dev).unwrap())
+                    .unwrap();
+            };
+            set("weight", &|j| 0.5 + 0.3 * j);
+            set("bias", &|j| 0.2 * j - 0.3);
+            // Per-channel offsets and spreads, far from normalised already.
+            let x: Vec<f32> = (0..rows * c)
+                .map(|i| ((i * 7919) % 1009) as f32 / 100.0 * (1 + i % c) as f32 + (i % c) as f32)
+                .collect();
+            let x = Var::from_tensor(&Tensor::from_vec(x, (rows, c), &dev).unwrap()).unwrap();
+            let r: Vec<f32> = (0..rows * c)
+                .map(|i| ((i * 31) % 17) as f32 - 8.0)
+                .collect();
+            (bn, x, Tensor::from_vec(r, (rows, c), &dev).unwrap())
+        };
+        // 3,000 rows span several of the fused sums' chunks; one row has no variance.
+        for rows in [1usize, 7, 3000] {
+            let (fused, x_f, r) = norm(rows);
+            let (composed, x_c, _) = norm(rows);
+            let y_f = fused.forward(x_f.as_tensor(), true).unwrap();
+            let y_c = composed.forward_composed(x_c.as_tensor(), true).unwrap();
+            let g_f = (&y_f * &r).unwrap().sum_all().unwrap().backward().unwrap();
+            let g_c = (&y_c * &r).unwrap().sum_all().unwrap().backward().unwrap();
+            let close = |a: &Tensor, b: &Tensor, what: &str| {
+                let a = a.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+                let b = b.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+                let scale = b.iter().fold(1.0f32, |m, v| m.max(v.abs()));
+                for (i, (p, q)) in a.iter().zip(&b).enumerate() {
+                    assert!(
+                        (p - q).abs() <= 1e-4 * scale,
+                        "{rows} rows, {what}[{i}]: {p} vs {q}"
+                    );
+                }
+            };
+            close(&y_f, &y_c, "y");
+            close(g_f.get(&x_f).unwrap(), g_c.get(&x_c).unwrap(), "dx");
+            close(
+                g_f.get(&fused.weight).unwrap(),
+                g_c.get(&composed.weight).unwrap(),
+                "dweight",
+            );
+            close(
+                g_f.get(&fused.bias).unwrap(),
+                g_c.get(&composed.bias).unwrap(),
+                "dbias",
+            );
+            close(
+                fused.running_mean.as_tensor(),
+                composed.running_mean.as_tensor(),
+                "running mean",
+            );
+            close(
+                fused.running_var.as_tensor(),
+                composed.running_var.as_tensor(),
+                "running var",
+            );
+        }
+        // The same bytes on one thread as on three: the sums' chunks do not follow the pool.
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let (bn, x, r) = norm(5000);
+                let y = bn.forward(x.as_tensor(), true).unwrap();
+                let g = (&y * &r).unwrap().sum_all().unwrap().backward().unwrap();
+                [
+                    y,
+                    g.get(&x).unwrap().clone(),
+                    g.get(&bn.weight).unwrap().clone(),
+                ]
+                .map(|t| t.flatten_all().unwrap().to_vec1::<f32>().unwrap())
+            })
+        };
+        assert_eq!(on(1), on(3));
+    }
 
     #[test]
     fn training_normalises_by_the_batch_and_inference_by_the_running_statistics() {
