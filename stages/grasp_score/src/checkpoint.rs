@@ -3,18 +3,18 @@
 //! [`ScorerConfig`], the gripper whose closing region the crops used, the caller's dataset
 //! fingerprint, training progress and which step files it describes).
 //!
-//! The step files are written under temporary names, fsynced and renamed, the JSON last, then
-//! the folder is fsynced; files the new JSON does not name are removed only after that: a save
-//! killed at any point leaves the previous checkpoint whole. A checkpoint from before the step
-//! names (`model.safetensors`, no optimiser state) still loads.
+//! The files follow [`langshape_nn::files`]' scheme (each fsynced and renamed, the JSON last,
+//! stale step files removed after it): a save killed at any point leaves the previous
+//! checkpoint whole. A checkpoint from before the step names (`model.safetensors`, no
+//! optimiser state) still loads.
 
 use std::collections::HashMap;
-use std::io::Write as _;
 use std::path::Path;
 
 use candle_core::{Device, Tensor};
 use langshape_geometry::gripper::GripperConfig;
 use langshape_nn::Adam;
+use langshape_nn::files::{commit_meta, load_optimizer_file, save_step_files};
 use serde::{Deserialize, Serialize};
 
 use crate::{ScoreError, ScorerConfig, ScorerModel};
@@ -71,27 +71,8 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ScoreError + '_ {
     }
 }
 
-fn sync_file(path: &Path) -> Result<(), ScoreError> {
-    std::fs::File::open(path)
-        .and_then(|f| f.sync_all())
-        .map_err(io(path))
-}
-
-/// Writes `name` in `dir` through a fsynced temporary.
-fn commit(
-    dir: &Path,
-    name: &str,
-    write: impl FnOnce(&Path) -> Result<(), ScoreError>,
-) -> Result<(), ScoreError> {
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    write(&tmp)?;
-    sync_file(&tmp)?;
-    let path = dir.join(name);
-    std::fs::rename(&tmp, &path).map_err(io(&path))
-}
-
 /// Writes the model's weights, the optimiser's moments (if given) and the metadata into
-/// `dir` (created if missing).
+/// `dir` (created if missing), with [`langshape_nn::files`]' scheme.
 pub fn save_checkpoint(
     model: &ScorerModel,
     optimizer: Option<&Adam>,
@@ -99,19 +80,7 @@ pub fn save_checkpoint(
     dir: &Path,
     info: CheckpointInfo<'_>,
 ) -> Result<CheckpointMeta, ScoreError> {
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let weights_file = format!("model-{:08}.safetensors", info.step);
-    commit(dir, &weights_file, |tmp| Ok(model.varmap.save(tmp)?))?;
-    let optimizer_file = match optimizer {
-        Some(adam) => {
-            let name = format!("optimizer-{:08}.safetensors", info.step);
-            commit(dir, &name, |tmp| {
-                Ok(candle_core::safetensors::save(&adam.state(), tmp)?)
-            })?;
-            Some(name)
-        }
-        None => None,
-    };
+    let files = save_step_files(dir, info.step, &model.varmap, optimizer)?;
     let meta = CheckpointMeta {
         model: MODEL_KIND.to_owned(),
         checkpoint_version: CHECKPOINT_VERSION,
@@ -120,43 +89,16 @@ pub fn save_checkpoint(
         dataset_fingerprint: info.dataset_fingerprint.to_owned(),
         epoch: info.epoch,
         step: info.step,
-        weights_file,
-        optimizer_file,
+        weights_file: files.weights_file.clone(),
+        optimizer_file: files.optimizer_file.clone(),
         training: info.training,
     };
-    let meta_path = dir.join(META_FILE);
     let text = serde_json::to_string_pretty(&meta).map_err(|source| ScoreError::Json {
-        path: meta_path.clone(),
+        path: dir.join(META_FILE),
         source,
     })?;
-    commit(dir, META_FILE, |tmp| {
-        let mut f = std::fs::File::create(tmp).map_err(io(tmp))?;
-        f.write_all(text.as_bytes())
-            .and_then(|()| f.write_all(b"\n"))
-            .map_err(io(tmp))
-    })?;
-    sync_file(dir)?;
-    remove_stale(dir, &meta)?;
+    commit_meta(dir, META_FILE, &text, &files)?;
     Ok(meta)
-}
-
-/// Deletes weight and optimiser files (and temporaries) the committed meta does not name.
-fn remove_stale(dir: &Path, meta: &CheckpointMeta) -> Result<(), ScoreError> {
-    let keep = [
-        Some(meta.weights_file.as_str()),
-        meta.optimizer_file.as_deref(),
-    ];
-    for entry in std::fs::read_dir(dir).map_err(io(dir))? {
-        let entry = entry.map_err(io(dir))?;
-        let name = entry.file_name().to_string_lossy().into_owned();
-        let ours = (name.starts_with("model") || name.starts_with("optimizer-"))
-            && name.ends_with(".safetensors")
-            || name.starts_with('.') && name.contains(".tmp-");
-        if ours && entry.path().is_file() && !keep.contains(&Some(name.as_str())) {
-            std::fs::remove_file(entry.path()).map_err(io(&entry.path()))?;
-        }
-    }
-    Ok(())
 }
 
 /// Reads `checkpoint.json` alone (no weights).
@@ -210,10 +152,11 @@ pub fn load_optimizer_state(
     meta: &CheckpointMeta,
     device: &Device,
 ) -> Result<Option<HashMap<String, Tensor>>, ScoreError> {
-    meta.optimizer_file
-        .as_ref()
-        .map(|name| Ok(candle_core::safetensors::load(dir.join(name), device)?))
-        .transpose()
+    Ok(load_optimizer_file(
+        dir,
+        meta.optimizer_file.as_deref(),
+        device,
+    )?)
 }
 
 #[cfg(test)]

@@ -45,6 +45,8 @@ pub enum ScoreError {
     Candle(#[from] candle_core::Error),
     #[error(transparent)]
     Adam(#[from] langshape_nn::AdamError),
+    #[error(transparent)]
+    CheckpointFile(#[from] langshape_nn::files::CheckpointFileError),
     #[error("{path}: {source}")]
     Io {
         path: std::path::PathBuf,

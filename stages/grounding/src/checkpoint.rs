@@ -3,9 +3,9 @@
 //! [`GroundingConfig`] to rebuild the network, the fingerprint of the dataset it was trained
 //! on, training progress and the caller's record of how it was trained).
 //!
-//! The weight files carry the step in their names and `checkpoint.json`, written last under a
-//! temporary name and renamed, says which ones it describes: a save killed at any point leaves
-//! the previous checkpoint whole, and stale step files are removed only after the rename.
+//! The weight files carry the step in their names and `checkpoint.json`, written last, says
+//! which ones it describes ([`langshape_nn::files`]): a save killed at any point leaves the
+//! previous checkpoint whole, and stale step files are removed only after the rename.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::{GroundingConfig, GroundingError, GroundingModel};
 use langshape_nn::Adam;
+use langshape_nn::files::{commit_meta, load_optimizer_file, save_step_files};
 
 pub const CHECKPOINT_VERSION: u32 = 2;
 pub const META_FILE: &str = "checkpoint.json";
@@ -54,76 +55,31 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> GroundingError + '_ {
     }
 }
 
-fn tmp_name(name: &str) -> String {
-    format!(".{name}.tmp-{}", std::process::id())
-}
-
 /// Writes the model's weights, the optimiser's moments (if given) and the meta into `dir`
-/// (created if missing).
+/// (created if missing), with [`langshape_nn::files`]' scheme.
 pub fn save_checkpoint(
     model: &GroundingModel,
     optimizer: Option<&Adam>,
     dir: &Path,
     info: CheckpointInfo<'_>,
 ) -> Result<CheckpointMeta, GroundingError> {
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let weights_file = format!("model-{:08}.safetensors", info.step);
-    let tmp = dir.join(tmp_name(&weights_file));
-    model.varmap.save(&tmp)?;
-    std::fs::rename(&tmp, dir.join(&weights_file)).map_err(io(&tmp))?;
-    let optimizer_file = match optimizer {
-        Some(adam) => {
-            let name = format!("optimizer-{:08}.safetensors", info.step);
-            let tmp = dir.join(tmp_name(&name));
-            candle_core::safetensors::save(&adam.state(), &tmp)?;
-            std::fs::rename(&tmp, dir.join(&name)).map_err(io(&tmp))?;
-            Some(name)
-        }
-        None => None,
-    };
+    let files = save_step_files(dir, info.step, &model.varmap, optimizer)?;
     let meta = CheckpointMeta {
         checkpoint_version: CHECKPOINT_VERSION,
         config: model.config.clone(),
         dataset_fingerprint: info.dataset_fingerprint.to_owned(),
         epoch: info.epoch,
         step: info.step,
-        weights_file,
-        optimizer_file,
+        weights_file: files.weights_file.clone(),
+        optimizer_file: files.optimizer_file.clone(),
         training: info.training,
     };
-    write_meta(dir, &meta)?;
-    remove_stale(dir, &meta)?;
-    Ok(meta)
-}
-
-fn write_meta(dir: &Path, meta: &CheckpointMeta) -> Result<(), GroundingError> {
-    let meta_path = dir.join(META_FILE);
-    let meta_tmp = dir.join(tmp_name(META_FILE));
-    let text = serde_json::to_string_pretty(meta).map_err(|source| GroundingError::Json {
-        path: meta_path.clone(),
+    let text = serde_json::to_string_pretty(&meta).map_err(|source| GroundingError::Json {
+        path: dir.join(META_FILE),
         source,
     })?;
-    std::fs::write(&meta_tmp, text + "\n").map_err(io(&meta_tmp))?;
-    std::fs::rename(&meta_tmp, &meta_path).map_err(io(&meta_path))
-}
-
-/// Deletes step files and temporaries the committed meta does not name.
-fn remove_stale(dir: &Path, meta: &CheckpointMeta) -> Result<(), GroundingError> {
-    let keep = [
-        Some(meta.weights_file.as_str()),
-        meta.optimizer_file.as_deref(),
-    ];
-    for entry in std::fs::read_dir(dir).map_err(io(dir))? {
-        let entry = entry.map_err(io(dir))?;
-        let name = entry.file_name().to_string_lossy().into_owned();
-        let ours = (name.starts_with("model-") || name.starts_with("optimizer-"))
-            && name.ends_with(".safetensors")
-            || name.starts_with('.') && name.contains(".tmp-");
-        if ours && !keep.contains(&Some(name.as_str())) {
-            std::fs::remove_file(entry.path()).map_err(io(&entry.path()))?;
-        }
-    }
-    Ok(())
+    commit_meta(dir, META_FILE, &text, &files)?;
+    Ok(meta)
 }
 
 /// Reads `checkpoint.json` alone (config, fingerprint, training record).
@@ -164,13 +120,11 @@ pub fn load_optimizer_state(
     meta: &CheckpointMeta,
     device: &Device,
 ) -> Result<Option<HashMap<String, Tensor>>, GroundingError> {
-    match &meta.optimizer_file {
-        Some(name) => Ok(Some(candle_core::safetensors::load(
-            dir.join(name),
-            device,
-        )?)),
-        None => Ok(None),
-    }
+    Ok(load_optimizer_file(
+        dir,
+        meta.optimizer_file.as_deref(),
+        device,
+    )?)
 }
 
 #[cfg(test)]

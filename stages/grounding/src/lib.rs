@@ -59,6 +59,8 @@ pub enum GroundingError {
     Candle(#[from] candle_core::Error),
     #[error(transparent)]
     Adam(#[from] langshape_nn::AdamError),
+    #[error(transparent)]
+    CheckpointFile(#[from] langshape_nn::files::CheckpointFileError),
     #[error("tokenizer: {0}")]
     Tokenizer(String),
     #[error("{path}: {source}")]

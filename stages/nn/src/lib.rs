@@ -3,10 +3,12 @@
 //! form whose statistics a `VarMap` checkpoint saves, and Adam with its moments as named
 //! tensors, which candle-nn's `AdamW` keeps private (so a resumed training would restart them).
 //!
-//! Pure: tensors in, tensors out; no files, no seeds (the constant start draws nothing from
-//! a model's seeded initialiser, so a seed gives the same Linear weights with or without it).
+//! Tensors in, tensors out, no seeds (the constant start draws nothing from a model's seeded
+//! initialiser, so a seed gives the same Linear weights with or without it); the one place
+//! with files is [`files`], the step-file scheme of both models' checkpoint folders.
 
 mod adam;
+pub mod files;
 mod fused;
 pub use adam::{Adam, AdamError, AdamParams};
 
