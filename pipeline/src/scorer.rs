@@ -354,19 +354,9 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
     let fingerprint = dataset_fingerprint(&opts.dir)?;
     let gripper = dataset_gripper(&opts.dir)?;
     let meta_path = opts.out.join(langshape_grasp_score::checkpoint::META_FILE);
-    let mut moments = None;
-    let (model, start_epoch, mut step) = if meta_path.exists() {
+    let (model, start_epoch, mut step, moments) = if meta_path.exists() {
         let (model, meta) = load_checkpoint(&opts.out, &candle_core::Device::Cpu)
             .with_context(|| format!("reading the checkpoint in {}", opts.out.display()))?;
-        moments = load_optimizer_state(&opts.out, &meta, &candle_core::Device::Cpu)
-            .with_context(|| format!("reading the optimiser state in {}", opts.out.display()))?
-            .map(|state| (state, meta.step));
-        if moments.is_none() && meta.epoch < p.epochs {
-            eprintln!(
-                "note: {} holds no optimiser state (saved before it was kept): Adam's moments restart",
-                opts.out.display()
-            );
-        }
         if meta.dataset_fingerprint != fingerprint {
             bail!(
                 "{}: checkpoint trained on {} but {} is {fingerprint}; use another --out",
@@ -388,18 +378,32 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
                 model.config.encoder, model.config.num_points
             );
         }
+        // Read only once the folder is known to be this dataset's and gripper's.
+        let moments = load_optimizer_state(&opts.out, &meta, &candle_core::Device::Cpu)
+            .with_context(|| format!("reading the optimiser state in {}", opts.out.display()))?;
+        if moments.is_none() && meta.epoch < p.epochs {
+            eprintln!(
+                "note: {} holds no optimiser state (saved before it was kept): Adam's moments restart",
+                opts.out.display()
+            );
+        }
         eprintln!(
             "resuming from {} (epoch {}, step {})",
             opts.out.display(),
             meta.epoch,
             meta.step
         );
-        (model, meta.epoch, meta.step)
+        (model, meta.epoch, meta.step, moments)
     } else {
         let mut config = ScorerConfig::new(p.encoder);
         config.num_points = p.num_points;
         config.seed = p.seed;
-        (ScorerModel::new(config, &candle_core::Device::Cpu)?, 0, 0)
+        (
+            ScorerModel::new(config, &candle_core::Device::Cpu)?,
+            0,
+            0,
+            None,
+        )
     };
     let (num_points, data_seed) = (model.config.num_points, model.config.seed);
     let load = |split: &str| match p.examples {
@@ -459,9 +463,9 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         None
     };
     let mut trainer = Trainer::new(model, p.learning_rate)?;
-    if let Some((state, steps)) = &moments {
+    if let Some(state) = &moments {
         trainer
-            .restore_optimizer(state, *steps)
+            .restore_optimizer(state, step)
             .with_context(|| format!("restoring the optimiser state in {}", opts.out.display()))?;
     }
     let (mut trained, mut seconds) = (0usize, 0.0f64);

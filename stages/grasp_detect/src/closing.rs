@@ -338,16 +338,12 @@ mod tests {
             let det = scene
                 .detect(None, &gripper, &params, None, &mut rng.clone())
                 .unwrap();
-            let all = scene
-                .sample(
-                    None,
-                    &gripper,
-                    &params,
-                    None,
-                    &mut rng.clone(),
-                    Until::Candidates(usize::MAX),
-                )
-                .unwrap();
+            let sample_until = |until: Until<'_>| {
+                scene
+                    .sample(None, &gripper, &params, None, &mut rng.clone(), until)
+                    .unwrap()
+            };
+            let all = sample_until(Until::Candidates(usize::MAX));
             let n = det.candidates.len();
             assert_eq!(all.candidates[..n], det.candidates[..], "{sampler:?}");
             let cost = |wanted: &dyn Fn(&Candidate) -> bool| {
@@ -367,16 +363,7 @@ mod tests {
                 assert_eq!(cost(&|d| d == later), later.trial);
                 // The continued run stops at that candidate: its trials end there.
                 let wanted = |d: &Candidate| d == later;
-                let stopped = scene
-                    .sample(
-                        None,
-                        &gripper,
-                        &params,
-                        None,
-                        &mut rng.clone(),
-                        Until::First(&wanted),
-                    )
-                    .unwrap();
+                let stopped = sample_until(Until::First(&wanted));
                 assert_eq!(stopped.trials, later.trial);
                 assert_eq!(stopped.candidates.last(), Some(later));
                 assert!(!stopped.cap_reached);

@@ -14,6 +14,7 @@ use std::path::Path;
 use candle_core::{Device, Tensor};
 use langshape_geometry::gripper::GripperConfig;
 use langshape_nn::Adam;
+pub use langshape_nn::files::CheckpointInfo;
 use langshape_nn::files::{commit_meta, load_optimizer_file, save_step_files};
 use serde::{Deserialize, Serialize};
 
@@ -52,15 +53,6 @@ pub struct CheckpointMeta {
     pub optimizer_file: Option<String>,
     /// The caller's training options and last metrics, kept for the record.
     #[serde(default)]
-    pub training: serde_json::Value,
-}
-
-/// The progress a checkpoint records.
-#[derive(Debug, Clone)]
-pub struct CheckpointInfo<'a> {
-    pub dataset_fingerprint: &'a str,
-    pub epoch: u32,
-    pub step: u64,
     pub training: serde_json::Value,
 }
 

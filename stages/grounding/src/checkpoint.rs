@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::{GroundingConfig, GroundingError, GroundingModel};
 use langshape_nn::Adam;
+pub use langshape_nn::files::CheckpointInfo;
 use langshape_nn::files::{commit_meta, load_optimizer_file, save_step_files};
 
 pub const CHECKPOINT_VERSION: u32 = 2;
@@ -36,15 +37,6 @@ pub struct CheckpointMeta {
     pub optimizer_file: Option<String>,
     /// how the caller trained it (method, split, hyper-parameters, validation history)
     #[serde(default)]
-    pub training: serde_json::Value,
-}
-
-/// The progress a checkpoint records.
-#[derive(Debug, Clone)]
-pub struct CheckpointInfo<'a> {
-    pub dataset_fingerprint: &'a str,
-    pub epoch: u32,
-    pub step: u64,
     pub training: serde_json::Value,
 }
 

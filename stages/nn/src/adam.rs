@@ -170,54 +170,35 @@ mod tests {
 
     #[test]
     fn resumed_state_takes_the_same_steps() {
-        let run = |split: Option<usize>| {
+        // 20 steps, the optimiser rebuilt before step `split`: restored from the saved
+        // moments, or (`restore` false, what candle's AdamW would allow) from zero.
+        let run = |split: Option<usize>, restore: bool| {
             let x =
                 Var::from_tensor(&Tensor::new(&[0f32, 5.0, -2.0], &Device::Cpu).unwrap()).unwrap();
-            let mut adam = Adam::new(
-                vec![("x".into(), x.clone())],
-                AdamParams::with_learning_rate(0.05),
-            )
-            .unwrap();
+            let fresh = || {
+                Adam::new(
+                    vec![("x".into(), x.clone())],
+                    AdamParams::with_learning_rate(0.05),
+                )
+                .unwrap()
+            };
+            let mut adam = fresh();
             for i in 0..20 {
                 if split == Some(i) {
-                    // a fresh optimiser restored from the saved moments
-                    let state = adam.state();
-                    let steps = adam.steps();
-                    adam = Adam::new(
-                        vec![("x".into(), x.clone())],
-                        AdamParams::with_learning_rate(0.05),
-                    )
-                    .unwrap();
-                    adam.load_state(&state, steps).unwrap();
+                    let (state, steps) = (adam.state(), adam.steps());
+                    adam = fresh();
+                    if restore {
+                        adam.load_state(&state, steps).unwrap();
+                    }
                 }
                 adam.backward_step(&quadratic_loss(&x)).unwrap();
             }
             x.as_tensor().to_vec1::<f32>().unwrap()
         };
-        let straight = run(None);
-        assert_eq!(straight, run(Some(7)));
-        // a restart from zero moments (what candle's AdamW would do) lands elsewhere
-        let restarted = {
-            let x =
-                Var::from_tensor(&Tensor::new(&[0f32, 5.0, -2.0], &Device::Cpu).unwrap()).unwrap();
-            let mut adam = Adam::new(
-                vec![("x".into(), x.clone())],
-                AdamParams::with_learning_rate(0.05),
-            )
-            .unwrap();
-            for i in 0..20 {
-                if i == 7 {
-                    adam = Adam::new(
-                        vec![("x".into(), x.clone())],
-                        AdamParams::with_learning_rate(0.05),
-                    )
-                    .unwrap();
-                }
-                adam.backward_step(&quadratic_loss(&x)).unwrap();
-            }
-            x.as_tensor().to_vec1::<f32>().unwrap()
-        };
-        assert_ne!(straight, restarted);
+        let straight = run(None, true);
+        assert_eq!(straight, run(Some(7), true));
+        // a restart from zero moments lands elsewhere
+        assert_ne!(straight, run(Some(7), false));
     }
 
     #[test]

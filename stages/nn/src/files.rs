@@ -48,6 +48,16 @@ fn commit(
     std::fs::rename(&tmp, &path).map_err(io(&path))
 }
 
+/// The progress a checkpoint records (both models' JSON carry it).
+#[derive(Debug, Clone)]
+pub struct CheckpointInfo<'a> {
+    pub dataset_fingerprint: &'a str,
+    pub epoch: u32,
+    pub step: u64,
+    /// The caller's record of how it was trained (options, validation history).
+    pub training: serde_json::Value,
+}
+
 /// The step files a checkpoint's JSON names.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct StepFiles {

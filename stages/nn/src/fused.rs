@@ -135,22 +135,20 @@ impl CustomOp3 for Normalize {
         grad_y: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let grad_y = grad_y.contiguous()?;
-        let sums = x.apply_op2_no_bwd(
-            &grad_y,
-            &GradSums {
-                mean: self.mean.clone(),
-                inv_std: self.inv_std.clone(),
-            },
-        )?;
-        let rows = sums.to_vec2::<f32>()?;
+        let sums = x.apply_op2_no_bwd(&grad_y, &GradSums(self))?;
+        let mut rows = sums.to_vec2::<f32>()?.into_iter();
+        let (Some(sum_dy), Some(sum_dy_xhat)) = (rows.next(), rows.next()) else {
+            return Err(candle_core::Error::Msg(
+                "fused batch norm: the gradient sums lack a row".into(),
+            ));
+        };
         let grad_x = x.apply_op2_no_bwd(
             &grad_y,
             &GradInput {
-                mean: self.mean.clone(),
-                inv_std: self.inv_std.clone(),
+                norm: self,
                 weight: weight.to_vec1::<f32>()?,
-                sum_dy: rows[0].clone(),
-                sum_dy_xhat: rows[1].clone(),
+                sum_dy,
+                sum_dy_xhat,
             },
         )?;
         let grad_bias = sums.get(0)?;
@@ -159,13 +157,17 @@ impl CustomOp3 for Normalize {
     }
 }
 
-/// Per channel: the sum of the output gradient and of it times the normalised input, [2, C].
-struct GradSums {
-    mean: Vec<f32>,
-    inv_std: Vec<f32>,
+impl Normalize {
+    /// The normalised input of channel `j`.
+    fn xhat(&self, x: f32, j: usize) -> f32 {
+        (x - self.mean[j]) * self.inv_std[j]
+    }
 }
 
-impl CustomOp2 for GradSums {
+/// Per channel: the sum of the output gradient and of it times the normalised input, [2, C].
+struct GradSums<'a>(&'a Normalize);
+
+impl CustomOp2 for GradSums<'_> {
     fn name(&self) -> &'static str {
         "batch-norm-grad-sums"
     }
@@ -182,8 +184,7 @@ impl CustomOp2 for GradSums {
         let dy = contiguous(s2, l2, "the output gradient")?;
         let sums = channel_sums(m, c, |r, j| {
             let i = r * c + j;
-            let xhat = (x[i] - self.mean[j]) * self.inv_std[j];
-            [f64::from(dy[i]), f64::from(dy[i] * xhat)]
+            [f64::from(dy[i]), f64::from(dy[i] * self.0.xhat(x[i], j))]
         });
         let mut out: Vec<f32> = sums.iter().map(|s| s[0] as f32).collect();
         out.extend(sums.iter().map(|s| s[1] as f32));
@@ -193,15 +194,14 @@ impl CustomOp2 for GradSums {
 
 /// The input gradient through the batch statistics:
 /// `w * inv_std * (dy - mean(dy) - xhat * mean(dy * xhat))`.
-struct GradInput {
-    mean: Vec<f32>,
-    inv_std: Vec<f32>,
+struct GradInput<'a> {
+    norm: &'a Normalize,
     weight: Vec<f32>,
     sum_dy: Vec<f32>,
     sum_dy_xhat: Vec<f32>,
 }
 
-impl CustomOp2 for GradInput {
+impl CustomOp2 for GradInput<'_> {
     fn name(&self) -> &'static str {
         "batch-norm-grad-input"
     }
@@ -217,7 +217,9 @@ impl CustomOp2 for GradInput {
         let x = contiguous(s1, l1, "the input")?;
         let dy = contiguous(s2, l2, "the output gradient")?;
         let n = m.max(1) as f32;
-        let scale: Vec<f32> = (0..c).map(|j| self.weight[j] * self.inv_std[j]).collect();
+        let scale: Vec<f32> = (0..c)
+            .map(|j| self.weight[j] * self.norm.inv_std[j])
+            .collect();
         let mean_dy: Vec<f32> = self.sum_dy.iter().map(|s| s / n).collect();
         let mean_dy_xhat: Vec<f32> = self.sum_dy_xhat.iter().map(|s| s / n).collect();
         let mut dx = vec![0f32; m * c];
@@ -227,7 +229,7 @@ impl CustomOp2 for GradInput {
             .for_each(|((dxc, xc), dyc)| {
                 for ((dxr, xr), dyr) in dxc.chunks_mut(c).zip(xc.chunks(c)).zip(dyc.chunks(c)) {
                     for (j, ((dx, x), dy)) in dxr.iter_mut().zip(xr).zip(dyr).enumerate() {
-                        let xhat = (x - self.mean[j]) * self.inv_std[j];
+                        let xhat = self.norm.xhat(*x, j);
                         *dx = scale[j] * (dy - mean_dy[j] - xhat * mean_dy_xhat[j]);
                     }
                 }
