@@ -77,6 +77,36 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         hier * 1e3
     );
 
+    // One batch norm on the first grouping level's shape, fused against candle's operations,
+    // timed in turn so a loaded machine slows both alike.
+    let bn_rows = batch_size * 512 * 32;
+    let varmap = candle_nn::VarMap::new();
+    let bn = langshape_nn::BatchNorm::new(
+        64,
+        candle_nn::VarBuilder::from_varmap(&varmap, candle_core::DType::F32, &device),
+    )?;
+    let x = candle_core::Tensor::randn(0f32, 1f32, (bn_rows, 64), &device)?;
+    let mut bn_times = [f64::INFINITY; 4];
+    for _ in 0..5 {
+        for (k, t) in bn_times.iter_mut().enumerate() {
+            let train = k < 2;
+            let started = Instant::now();
+            let y = if k % 2 == 0 {
+                bn.forward(&x, train)?
+            } else {
+                bn.forward_composed(&x, train)?
+            };
+            if train {
+                y.sum_all()?.backward()?;
+            }
+            *t = t.min(started.elapsed().as_secs_f64());
+        }
+    }
+    println!(
+        "batch norm [{bn_rows}, 64]: training forward+backward {:.3} s fused, {:.3} s composed; inference {:.3} s fused, {:.3} s composed",
+        bn_times[0], bn_times[1], bn_times[2], bn_times[3]
+    );
+
     let sentences: Vec<Vec<f32>> = (0..batch_size)
         .map(|_| (0..384).map(|_| rng.range(-0.1, 0.1) as f32).collect())
         .collect();

@@ -1,5 +1,5 @@
-//! Batch norm's training pass as fused CPU kernels: the channel statistics, the
-//! normalisation and its backward pass each in one or two sweeps over the [M, C] rows.
+//! Batch norm as fused CPU kernels: the channel statistics, the normalisation and its
+//! backward pass each in one or two sweeps over the [M, C] rows.
 //!
 //! Composed from candle's broadcast operations the same pass took about 1.2 s forward and
 //! backward on a [131072, 64] batch (PointNet++'s first grouping level), two and a half times
@@ -235,5 +235,61 @@ impl CustomOp2 for GradInput<'_> {
                 }
             });
         Ok((CpuStorage::F32(dx), Shape::from((m, c))))
+    }
+}
+
+/// Inference's `(x - mean) * scale + bias` on (x [M, C], scale [C], bias [C]) with the running
+/// mean: one sweep, and the bytes of candle's broadcast operations (the same f32 operations
+/// in the same order), so a model scores as before. The statistics are constants to the
+/// gradient; the scale's own gradient reaches the weight through candle.
+pub(crate) struct RunningNormalize {
+    pub mean: Vec<f32>,
+}
+
+impl CustomOp3 for RunningNormalize {
+    fn name(&self) -> &'static str {
+        "batch-norm-running-normalize"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (m, c) = rows_by_channels(l1)?;
+        let x = contiguous(s1, l1, "the input")?;
+        let scale = contiguous(s2, l2, "the scale")?;
+        let b = contiguous(s3, l3, "the bias")?;
+        let mut y = vec![0f32; m * c];
+        y.par_chunks_mut(c * CHUNK_ROWS)
+            .zip(x.par_chunks(c * CHUNK_ROWS))
+            .for_each(|(yc, xc)| {
+                for (yr, xr) in yc.chunks_mut(c).zip(xc.chunks(c)) {
+                    for (j, (y, x)) in yr.iter_mut().zip(xr).enumerate() {
+                        *y = (x - self.mean[j]) * scale[j] + b[j];
+                    }
+                }
+            });
+        Ok((CpuStorage::F32(y), Shape::from((m, c))))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        scale: &Tensor,
+        _bias: &Tensor,
+        _y: &Tensor,
+        grad_y: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let width = self.mean.len();
+        let grad_x = grad_y.broadcast_mul(&scale.reshape((1, width))?)?;
+        let mean = Tensor::new(self.mean.as_slice(), x.device())?.reshape((1, width))?;
+        let grad_scale = (grad_y * x.broadcast_sub(&mean)?)?.sum(0)?;
+        let grad_bias = grad_y.sum(0)?;
+        Ok((Some(grad_x), Some(grad_scale), Some(grad_bias)))
     }
 }

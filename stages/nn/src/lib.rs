@@ -58,10 +58,30 @@ impl BatchNorm {
     }
 
     pub fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
-        if train && x.device().is_cpu() && x.dtype() == DType::F32 && x.rank() == 2 {
-            return self.forward_train_fused(&x.contiguous()?);
+        if x.device().is_cpu() && x.dtype() == DType::F32 && x.rank() == 2 {
+            let x = x.contiguous()?;
+            return if train {
+                self.forward_train_fused(&x)
+            } else {
+                self.forward_eval_fused(&x)
+            };
         }
         self.forward_composed(x, train)
+    }
+
+    /// Inference on the CPU: the running statistics in one sweep, where candle's operations
+    /// write three full-size temporaries; the same bytes as [`Self::forward_composed`].
+    fn forward_eval_fused(&self, x: &Tensor) -> Result<Tensor> {
+        let op = fused::RunningNormalize {
+            mean: self.running_mean.as_tensor().to_vec1::<f32>()?,
+        };
+        x.apply_op3(&self.running_scale()?, &self.bias, op)
+    }
+
+    /// `weight / sqrt(running_var + eps)`, [C].
+    fn running_scale(&self) -> Result<Tensor> {
+        self.weight
+            .div(&(self.running_var.as_detached_tensor() + BN_EPS)?.sqrt()?)
     }
 
     /// Training on the CPU: [`fused`]'s kernels, the same arithmetic as
@@ -97,8 +117,9 @@ impl BatchNorm {
         decay(&self.running_var, var, unbias)
     }
 
-    /// Any device: candle's own operations (also the reference the fused pass is tested on).
-    fn forward_composed(&self, x: &Tensor, train: bool) -> Result<Tensor> {
+    /// Any device: candle's own operations (also the reference the fused passes are tested
+    /// and benchmarked against).
+    pub fn forward_composed(&self, x: &Tensor, train: bool) -> Result<Tensor> {
         let width = self.weight.dim(0)?;
         let (centred, var) = if train {
             let rows = x.dim(0)?;
@@ -262,6 +283,56 @@ mod tests {
             })
         };
         assert_eq!(on(1), on(3));
+    }
+
+    #[test]
+    fn the_fused_inference_pass_gives_candles_bytes_and_gradients() {
+        let dev = Device::Cpu;
+        let c = 6;
+        let rows = 2500;
+        let varmap = VarMap::new();
+        let bn = BatchNorm::new(c, VarBuilder::from_varmap(&varmap, DType::F32, &dev)).unwrap();
+        let set = |name: &str, f: &dyn Fn(f32) -> f32| {
+            let v: Vec<f32> = (0..c).map(|j| f(j as f32)).collect();
+            varmap.data().lock().unwrap()[name]
+                .set(&Tensor::new(v, &dev).unwrap())
+                .unwrap();
+        };
+        set("weight", &|j| 0.7 - 0.2 * j);
+        set("bias", &|j| 0.1 * j);
+        set("running_mean", &|j| 1.5 * j - 2.0);
+        // One channel's variance is zero: its scale is 1 / sqrt(eps).
+        set("running_var", &|j| 0.3 * j * j);
+        let x: Vec<f32> = (0..rows * c)
+            .map(|i| ((i * 7919) % 1013) as f32 / 97.0 - 4.0)
+            .collect();
+        let x = Var::from_tensor(&Tensor::from_vec(x, (rows, c), &dev).unwrap()).unwrap();
+        let r: Vec<f32> = (0..rows * c)
+            .map(|i| ((i * 13) % 11) as f32 - 5.0)
+            .collect();
+        let r = Tensor::from_vec(r, (rows, c), &dev).unwrap();
+        let bytes = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let running_mean = bytes(bn.running_mean.as_tensor());
+        let running_var = bytes(bn.running_var.as_tensor());
+        let y_f = bn.forward(x.as_tensor(), false).unwrap();
+        let y_c = bn.forward_composed(x.as_tensor(), false).unwrap();
+        assert_eq!(bytes(&y_f), bytes(&y_c));
+        let g_f = (&y_f * &r).unwrap().sum_all().unwrap().backward().unwrap();
+        let g_c = (&y_c * &r).unwrap().sum_all().unwrap().backward().unwrap();
+        for (what, v) in [
+            ("dx", x.as_tensor()),
+            ("dweight", &bn.weight),
+            ("dbias", &bn.bias),
+        ] {
+            let (a, b) = (bytes(g_f.get(v).unwrap()), bytes(g_c.get(v).unwrap()));
+            let scale = b.iter().fold(1.0f32, |m, v| m.max(v.abs()));
+            for (i, (p, q)) in a.iter().zip(&b).enumerate() {
+                assert!((p - q).abs() <= 1e-4 * scale, "{what}[{i}]: {p} vs {q}");
+            }
+        }
+        // Inference leaves the running statistics alone.
+        assert_eq!(bytes(bn.running_var.as_tensor()), running_var);
+        assert_eq!(bytes(bn.running_mean.as_tensor()), running_mean);
     }
 
     #[test]
