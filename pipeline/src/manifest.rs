@@ -560,4 +560,39 @@ categories = ["mug", "knife"]
             .to_string();
         assert!(e.contains("scale.mug"), "{e}");
     }
+
+    fn committed_manifests() -> Vec<PathBuf> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests");
+        let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        paths.sort();
+        paths
+    }
+
+    #[test]
+    fn every_committed_manifest_loads() {
+        let paths = committed_manifests();
+        assert!(paths.len() >= 3, "{paths:?}");
+        for path in paths {
+            if let Err(e) = Manifest::load(&path) {
+                panic!("{}: {e}", path.display());
+            }
+        }
+    }
+
+    /// `manifests/grounding-bn.toml` trains on the build of `manifests/grounding.toml`: the
+    /// two must describe the same dataset, scorer and detector, differing in the grounding
+    /// model's batch norm only.
+    #[test]
+    fn the_batch_norm_grounding_manifest_differs_from_the_grounding_one_in_batch_norm_only() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests");
+        let plain = Manifest::load(&dir.join("grounding.toml")).unwrap();
+        let mut bn = Manifest::load(&dir.join("grounding-bn.toml")).unwrap();
+        assert!(!plain.grounding.batch_norm && bn.grounding.batch_norm);
+        bn.grounding.batch_norm = false;
+        assert_eq!(plain, bn);
+    }
 }

@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# Issue 11's best measured configuration (not run in CI), per split mode: the LangPartGPD
+# grounding model with batch norm (manifests/grounding-bn.toml, `--epochs` EPOCHS, 24 by
+# default; the scorer and the benchmark read manifests/grounding.toml), its Table I, the PointNetGPD-style scorer trained on the detector's own
+# candidates (`train-scorer --examples detected`), and Table IV with both. It reads the
+# build of manifests/grounding.toml (build/grounding; `scripts/grounding_benchmark.sh`
+# makes it, or `langshape build manifests/grounding.toml --out build/grounding`, about 3
+# minutes) and needs none of that script's models.
+#
+# On a 2-core CPU (2026-12-22) a split takes about 70 minutes of grounding training (24
+# epochs of ~170 s), 28 of scorer training and 4 of benchmark. Every step resumes: a killed
+# run goes on from its last finished epoch, and a finished model trains nothing. The
+# grounding model's learning rate is constant, so EPOCHS=N gives the first N epochs of the
+# 24-epoch run (the best validation epoch so far is the one evaluated).
+# Tables land in bench-results/grounding-table1-bn-eN-SPLIT.{txt,json} and
+# bench-results/grasp-table4-learned-detected-bn-eN-SPLIT.txt (and its -breakdown.txt from
+# scripts/table4_breakdown.py: failure reasons, region precision), every instruction's
+# outcome in build/grounding-models/grasp-table4-learned-detected-bn-eN-SPLIT.json.
+#
+# Usage: [EPOCHS=N] bash scripts/grasp_benchmark_bn.sh [SPLIT...]   (default: part_wise object_wise)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+manifest=manifests/grounding-bn.toml
+data=build/grounding
+models=build/grounding-models
+epochs=${EPOCHS:-24}
+bin=${LANGSHAPE_BIN:-target/release/langshape}
+splits=("$@")
+if [ ${#splits[@]} -eq 0 ]; then splits=(part_wise object_wise); fi
+
+if [ -z "${LANGSHAPE_BIN:-}" ]; then
+  bash scripts/setup.sh
+  cargo build --release -p langshape
+fi
+if [ ! -d "$data" ]; then
+  echo "no $data: run \`$bin build manifests/grounding.toml --out $data\` first" >&2
+  exit 1
+fi
+mkdir -p "$models" bench-results
+for split in "${splits[@]}"; do
+  grounding=$models/langpartgpd-bn-$split
+  scorer=$models/scorer-detected-$split
+  tag=bn-e$epochs-$split
+  t0=$(date +%s)
+  "$bin" train-grounding "$manifest" --data "$data" --method langpartgpd --split-mode "$split" \
+    --epochs "$epochs" --out "$grounding" 2>&1 | tr '\r' '\n' | grep -v ' examples ' \
+    | tee -a "$models/langpartgpd-bn-$split.log"
+  echo "grounding $split: $(( $(date +%s) - t0 )) s" | tee -a "$models/times-bn.txt"
+  "$bin" eval "$data" --model "$grounding" --table I --paper \
+    --json "bench-results/grounding-table1-$tag.json" | tee "bench-results/grounding-table1-$tag.txt"
+  t0=$(date +%s)
+  "$bin" train-scorer manifests/grounding.toml --data "$data" --split-mode "$split" --examples detected \
+    --out "$scorer" 2>&1 | tr '\r' '\n' | grep -v ' examples$' | tee -a "$models/scorer-detected-$split.log"
+  echo "scorer $split: $(( $(date +%s) - t0 )) s" | tee -a "$models/times-bn.txt"
+  t0=$(date +%s)
+  "$bin" benchmark-grasping manifests/grounding.toml --data "$data" --split-mode "$split" \
+    --grounding "$grounding/best" --scorer "$scorer" \
+    --json "$models/grasp-table4-learned-detected-$tag.json" \
+    | tee "bench-results/grasp-table4-learned-detected-$tag.txt"
+  echo "benchmark $split: $(( $(date +%s) - t0 )) s" | tee -a "$models/times-bn.txt"
+  python3 scripts/table4_breakdown.py "$models/grasp-table4-learned-detected-$tag.json" \
+    | tee "bench-results/grasp-table4-learned-detected-$tag-breakdown.txt"
+done

@@ -1,0 +1,89 @@
+#!/usr/bin/env python3
+"""Where Table IV's instructions go: reads `langshape benchmark-grasping --json` reports and
+prints, per configuration, how many instructions had a candidate, how the executed grasps
+ended (the MuJoCo trial's failure reasons) and how many lifted grasps held another part;
+and, for a learned region, its precision on the instructed part (`region_on_part /
+region_points`, per instruction and pooled) and how many instructions it put wholly on
+another part (precision under 0.2).
+
+Usage: python3 scripts/table4_breakdown.py REPORT.json [REPORT.json ...]
+Standard library only, so any Python 3.8+ runs it.
+"""
+
+import json
+import sys
+from collections import Counter
+
+
+def describe(row):
+    obp = ", one_best_part" if row["one_best_part"] else ""
+    return f"{row['area'].replace('_', ' ')}, {row['selection'].replace('_', '-')}{obp}"
+
+
+def breakdown(path):
+    with open(path, encoding="utf-8") as f:
+        report = json.load(f)
+    rows = report["rows"]
+    print(f"{path}: {report['split_mode']} {report['split']}, region {report['grounding']}, "
+          f"scorer {report['scorer']}")
+    per_row = [
+        {"n": 0, "sampled": 0, "candidates": 0, "executed": 0, "lifted": 0, "on_part": 0,
+         "lifted_off_part": 0, "failures": Counter()}
+        for _ in rows
+    ]
+    for ins in report["instructions"]:
+        for o in ins["outcomes"]:
+            r = per_row[o["row"]]
+            r["n"] += 1
+            r["sampled"] += bool(o["sampled"])
+            r["candidates"] += o["candidates"] > 0
+            if not o["executed"]:
+                continue
+            r["executed"] += 1
+            if o["lifted"]:
+                r["lifted"] += 1
+                if o["on_part"]:
+                    r["on_part"] += 1
+                else:
+                    r["lifted_off_part"] += 1
+            else:
+                r["failures"][o["failure"] or "unknown"] += 1
+    reasons = sorted({k for r in per_row for k in r["failures"]})
+    head = ["configuration", "instr.", "no cand.", "executed", "lifted", "on part",
+            "lifted, off part"] + reasons
+    lines = [head]
+    for row, r in zip(rows, per_row):
+        lines.append([describe(row), r["n"], r["n"] - r["candidates"], r["executed"], r["lifted"],
+                      r["on_part"], r["lifted_off_part"]]
+                     + [r["failures"].get(k, 0) for k in reasons])
+    widths = [max(len(str(line[i])) for line in lines) for i in range(len(head))]
+    for line in lines:
+        print("  " + "  ".join(str(v).rjust(w) if i else str(v).ljust(w)
+                               for i, (v, w) in enumerate(zip(line, widths))))
+    # The region of each instruction once (it does not depend on the configuration).
+    seen = {}
+    for ins in report["instructions"]:
+        key = (ins["object_id"], ins["part_label"], ins["sentence_id"], ins["observation"])
+        seen[key] = (ins["region_points"], ins["region_on_part"])
+    with_region = [(p, q) for p, q in seen.values() if p > 0]
+    if with_region:
+        precision = [q / p for p, q in with_region]
+        pooled = sum(q for _, q in with_region) / sum(p for p, _ in with_region)
+        wrong = sum(1 for v in precision if v < 0.2)
+        print(f"  region: {len(with_region)} of {len(seen)} instructions have one; precision on "
+              f"the instructed part {sum(precision) / len(precision):.3f} per instruction, "
+              f"{pooled:.3f} pooled; {wrong} under 0.2 (grounded on another part)")
+    else:
+        print(f"  region: none of {len(seen)} instructions has one")
+
+
+def main():
+    if len(sys.argv) < 2:
+        print(__doc__.strip(), file=sys.stderr)
+        sys.exit(2)
+    for path in sys.argv[1:]:
+        breakdown(path)
+
+
+if __name__ == "__main__":
+    main()
