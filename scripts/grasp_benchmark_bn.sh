@@ -7,9 +7,12 @@
 # makes it, or `langshape build manifests/grounding.toml --out build/grounding`, about 3
 # minutes) and needs none of that script's models.
 #
-# On a 2-core CPU (2026-12-22) a split takes about 70 minutes of grounding training (24
-# epochs of ~170 s), 28 of scorer training and 4 of benchmark. Every step resumes: a killed
-# run goes on from its last finished epoch, and a finished model trains nothing. The
+# On a 2-core CPU a split takes 50-70 minutes of grounding training (24 epochs of 130-185 s
+# with the machine to itself; 2026-12-21 part-wise, 2026-12-22 object-wise), about 28 of
+# scorer training and 4 of benchmark. Every step resumes: a killed
+# run goes on from its last finished epoch, and a finished model trains nothing (but
+# train-scorer still detects and tries its examples again, about 5 minutes, before it
+# reports; the grounding model's sentences are encoded again, under a minute). The
 # grounding model's learning rate is constant, so EPOCHS=N gives the first N epochs of the
 # 24-epoch run (the best validation epoch so far is the one evaluated).
 # Tables land in bench-results/grounding-table1-bn-eN-SPLIT.{txt,json} and
