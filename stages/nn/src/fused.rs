@@ -59,6 +59,22 @@ fn channel_sums<const K: usize>(
     total
 }
 
+/// `(x - mean) * scale + shift` per channel over the [M, C] rows of `x`, in f32 in that
+/// order (candle's broadcast chain's order, which the inference pass's bytes rely on).
+fn scale_rows(x: &[f32], c: usize, mean: &[f32], scale: &[f32], shift: &[f32]) -> Vec<f32> {
+    let mut y = vec![0f32; x.len()];
+    y.par_chunks_mut(c * CHUNK_ROWS)
+        .zip(x.par_chunks(c * CHUNK_ROWS))
+        .for_each(|(yc, xc)| {
+            for (yr, xr) in yc.chunks_mut(c).zip(xc.chunks(c)) {
+                for (j, (y, x)) in yr.iter_mut().zip(xr).enumerate() {
+                    *y = (x - mean[j]) * scale[j] + shift[j];
+                }
+            }
+        });
+    y
+}
+
 /// The batch's per-channel mean and biased variance, as a [2, C] tensor.
 pub(crate) struct ChannelStats;
 
@@ -113,17 +129,10 @@ impl CustomOp3 for Normalize {
         // Centred first: folding the mean into the shift would cancel badly where the
         // variance is near zero (the scale is then 1 / sqrt(eps)).
         let scale: Vec<f32> = (0..c).map(|j| self.inv_std[j] * w[j]).collect();
-        let mut y = vec![0f32; m * c];
-        y.par_chunks_mut(c * CHUNK_ROWS)
-            .zip(x.par_chunks(c * CHUNK_ROWS))
-            .for_each(|(yc, xc)| {
-                for (yr, xr) in yc.chunks_mut(c).zip(xc.chunks(c)) {
-                    for (j, (y, x)) in yr.iter_mut().zip(xr).enumerate() {
-                        *y = (x - self.mean[j]) * scale[j] + b[j];
-                    }
-                }
-            });
-        Ok((CpuStorage::F32(y), Shape::from((m, c))))
+        Ok((
+            CpuStorage::F32(scale_rows(x, c, &self.mean, &scale, b)),
+            Shape::from((m, c)),
+        ))
     }
 
     fn bwd(
@@ -264,17 +273,10 @@ impl CustomOp3 for RunningNormalize {
         let x = contiguous(s1, l1, "the input")?;
         let scale = contiguous(s2, l2, "the scale")?;
         let b = contiguous(s3, l3, "the bias")?;
-        let mut y = vec![0f32; m * c];
-        y.par_chunks_mut(c * CHUNK_ROWS)
-            .zip(x.par_chunks(c * CHUNK_ROWS))
-            .for_each(|(yc, xc)| {
-                for (yr, xr) in yc.chunks_mut(c).zip(xc.chunks(c)) {
-                    for (j, (y, x)) in yr.iter_mut().zip(xr).enumerate() {
-                        *y = (x - self.mean[j]) * scale[j] + b[j];
-                    }
-                }
-            });
-        Ok((CpuStorage::F32(y), Shape::from((m, c))))
+        Ok((
+            CpuStorage::F32(scale_rows(x, c, &self.mean, scale, b)),
+            Shape::from((m, c)),
+        ))
     }
 
     fn bwd(

@@ -197,21 +197,31 @@ mod tests {
     use candle_core::{DType, Device};
     use candle_nn::VarMap;
 
+    type ChannelFn<'a> = &'a dyn Fn(f32) -> f32;
+
+    /// A CPU batch norm over `c` channels with the named variables set to `f(channel)`.
+    fn batch_norm_with(c: usize, values: &[(&str, ChannelFn<'_>)]) -> BatchNorm {
+        let dev = Device::Cpu;
+        let varmap = VarMap::new();
+        let bn = BatchNorm::new(c, VarBuilder::from_varmap(&varmap, DType::F32, &dev)).unwrap();
+        for (name, f) in values {
+            let v: Vec<f32> = (0..c).map(|j| f(j as f32)).collect();
+            varmap.data().lock().unwrap()[*name]
+                .set(&Tensor::new(v, &dev).unwrap())
+                .unwrap();
+        }
+        bn
+    }
+
     #[test]
     fn the_fused_training_pass_matches_candles_operations_and_their_gradients() {
         let dev = Device::Cpu;
         let c = 5;
         let norm = |rows: usize| {
-            let varmap = VarMap::new();
-            let bn = BatchNorm::new(c, VarBuilder::from_varmap(&varmap, DType::F32, &dev)).unwrap();
-            let set = |name: &str, f: &dyn Fn(f32) -> f32| {
-                let v: Vec<f32> = (0..c).map(|j| f(j as f32)).collect();
-                varmap.data().lock().unwrap()[name]
-                    .set(&Tensor::new(v, &dev).unwrap())
-                    .unwrap();
-            };
-            set("weight", &|j| 0.5 + 0.3 * j);
-            set("bias", &|j| 0.2 * j - 0.3);
+            let bn = batch_norm_with(
+                c,
+                &[("weight", &|j| 0.5 + 0.3 * j), ("bias", &|j| 0.2 * j - 0.3)],
+            );
             // Per-channel offsets and spreads, far from normalised already.
             let x: Vec<f32> = (0..rows * c)
                 .map(|i| ((i * 7919) % 1009) as f32 / 100.0 * (1 + i % c) as f32 + (i % c) as f32)
@@ -290,19 +300,16 @@ mod tests {
         let dev = Device::Cpu;
         let c = 6;
         let rows = 2500;
-        let varmap = VarMap::new();
-        let bn = BatchNorm::new(c, VarBuilder::from_varmap(&varmap, DType::F32, &dev)).unwrap();
-        let set = |name: &str, f: &dyn Fn(f32) -> f32| {
-            let v: Vec<f32> = (0..c).map(|j| f(j as f32)).collect();
-            varmap.data().lock().unwrap()[name]
-                .set(&Tensor::new(v, &dev).unwrap())
-                .unwrap();
-        };
-        set("weight", &|j| 0.7 - 0.2 * j);
-        set("bias", &|j| 0.1 * j);
-        set("running_mean", &|j| 1.5 * j - 2.0);
-        // One channel's variance is zero: its scale is 1 / sqrt(eps).
-        set("running_var", &|j| 0.3 * j * j);
+        // One channel's running variance is zero: its scale is 1 / sqrt(eps).
+        let bn = batch_norm_with(
+            c,
+            &[
+                ("weight", &|j| 0.7 - 0.2 * j),
+                ("bias", &|j| 0.1 * j),
+                ("running_mean", &|j| 1.5 * j - 2.0),
+                ("running_var", &|j| 0.3 * j * j),
+            ],
+        );
         let x: Vec<f32> = (0..rows * c)
             .map(|i| ((i * 7919) % 1013) as f32 / 97.0 - 4.0)
             .collect();
