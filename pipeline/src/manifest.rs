@@ -561,9 +561,12 @@ categories = ["mug", "knife"]
         assert!(e.contains("scale.mug"), "{e}");
     }
 
+    fn manifests_dir() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests")
+    }
+
     fn committed_manifests() -> Vec<PathBuf> {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests");
-        let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+        let mut paths: Vec<PathBuf> = std::fs::read_dir(manifests_dir())
             .unwrap()
             .map(|e| e.unwrap().path())
             .filter(|p| p.extension().is_some_and(|x| x == "toml"))
@@ -588,7 +591,7 @@ categories = ["mug", "knife"]
     /// model's batch norm only.
     #[test]
     fn the_batch_norm_grounding_manifest_differs_from_the_grounding_one_in_batch_norm_only() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests");
+        let dir = manifests_dir();
         let plain = Manifest::load(&dir.join("grounding.toml")).unwrap();
         let mut bn = Manifest::load(&dir.join("grounding-bn.toml")).unwrap();
         assert!(!plain.grounding.batch_norm && bn.grounding.batch_norm);

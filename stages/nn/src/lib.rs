@@ -75,13 +75,14 @@ impl BatchNorm {
         let op = fused::RunningNormalize {
             mean: self.running_mean.as_tensor().to_vec1::<f32>()?,
         };
-        x.apply_op3(&self.running_scale()?, &self.bias, op)
+        let scale = self.scale(self.running_var.as_detached_tensor())?;
+        x.apply_op3(&scale, &self.bias, op)
     }
 
-    /// `weight / sqrt(running_var + eps)`, [C].
-    fn running_scale(&self) -> Result<Tensor> {
-        self.weight
-            .div(&(self.running_var.as_detached_tensor() + BN_EPS)?.sqrt()?)
+    /// `weight / sqrt(var + eps)` on a [C] variance: one formula for both inference passes,
+    /// whose equal bytes depend on it.
+    fn scale(&self, var: Tensor) -> Result<Tensor> {
+        self.weight.div(&(var + BN_EPS)?.sqrt()?)
     }
 
     /// Training on the CPU: [`fused`]'s kernels, the same arithmetic as
@@ -141,10 +142,7 @@ impl BatchNorm {
         };
         // The scale on the [1, C] statistics: one full-size product instead of a division
         // and a product.
-        let scale = self
-            .weight
-            .reshape((1, width))?
-            .broadcast_div(&(var + BN_EPS)?.sqrt()?)?;
+        let scale = self.scale(var.flatten_all()?)?.reshape((1, width))?;
         centred
             .broadcast_mul(&scale)?
             .broadcast_add(&self.bias.reshape((1, width))?)
