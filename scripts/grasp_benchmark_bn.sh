@@ -11,8 +11,9 @@
 # with the machine to itself; 2026-12-21 part-wise, 2026-12-22 object-wise), about 28 of
 # scorer training and 4 of benchmark. Every step resumes: a killed
 # run goes on from its last finished epoch, and a finished model trains nothing (but
-# train-scorer still detects and tries its examples again, about 5 minutes, before it
-# reports; the grounding model's sentences are encoded again, under a minute). The
+# train-scorer detects and tries the validation split's examples again to report, and a
+# checkpoint from before 2026-12-22 the train split's too, about 5 minutes; the grounding
+# model's sentences are encoded again, under a minute). The
 # grounding model's learning rate is constant, so EPOCHS=N gives the first N epochs of the
 # 24-epoch run (the best validation epoch so far is the one evaluated).
 # Tables land in bench-results/grounding-table1-bn-eN-SPLIT.{txt,json} and
@@ -20,7 +21,11 @@
 # scripts/table4_breakdown.py: failure reasons, region precision), every instruction's
 # outcome in build/grounding-models/grasp-table4-learned-detected-bn-eN-SPLIT.json.
 #
-# Usage: [EPOCHS=N] bash scripts/grasp_benchmark_bn.sh [SPLIT...]   (default: part_wise object_wise)
+# OCCLUDED=1 trains the scorer and runs Table IV with manifests/grounding-occluded.toml (the
+# detector's occlusion-aware hand check; the grounding model is the same): the scorer in
+# build/grounding-models/scorer-detected-occ-SPLIT, the tables tagged occ-bn-eN-SPLIT.
+#
+# Usage: [EPOCHS=N] [OCCLUDED=1] bash scripts/grasp_benchmark_bn.sh [SPLIT...]   (default: part_wise object_wise)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 manifest=manifests/grounding-bn.toml
@@ -29,6 +34,12 @@ models=build/grounding-models
 epochs=${EPOCHS:-24}
 bin=${LANGSHAPE_BIN:-target/release/langshape}
 splits=("$@")
+detect_manifest=manifests/grounding.toml
+occ=
+if [ -n "${OCCLUDED:-}" ]; then
+  detect_manifest=manifests/grounding-occluded.toml
+  occ=occ-
+fi
 if [ ${#splits[@]} -eq 0 ]; then splits=(part_wise object_wise); fi
 
 if [ -z "${LANGSHAPE_BIN:-}" ]; then
@@ -42,21 +53,22 @@ fi
 mkdir -p "$models" bench-results
 for split in "${splits[@]}"; do
   grounding=$models/langpartgpd-bn-$split
-  scorer=$models/scorer-detected-$split
-  tag=bn-e$epochs-$split
+  scorer=$models/scorer-detected-$occ$split
+  tag=${occ}bn-e$epochs-$split
   t0=$(date +%s)
   "$bin" train-grounding "$manifest" --data "$data" --method langpartgpd --split-mode "$split" \
     --epochs "$epochs" --out "$grounding" 2>&1 | tr '\r' '\n' | grep -v ' examples ' \
     | tee -a "$models/langpartgpd-bn-$split.log"
   echo "grounding $split: $(( $(date +%s) - t0 )) s" | tee -a "$models/times-bn.txt"
   "$bin" eval "$data" --model "$grounding" --table I --paper \
-    --json "bench-results/grounding-table1-$tag.json" | tee "bench-results/grounding-table1-$tag.txt"
+    --json "bench-results/grounding-table1-bn-e$epochs-$split.json" \
+    | tee "bench-results/grounding-table1-bn-e$epochs-$split.txt"
   t0=$(date +%s)
-  "$bin" train-scorer manifests/grounding.toml --data "$data" --split-mode "$split" --examples detected \
-    --out "$scorer" 2>&1 | tr '\r' '\n' | grep -v ' examples$' | tee -a "$models/scorer-detected-$split.log"
+  "$bin" train-scorer "$detect_manifest" --data "$data" --split-mode "$split" --examples detected \
+    --out "$scorer" 2>&1 | tr '\r' '\n' | grep -v ' examples$' | tee -a "$scorer.log"
   echo "scorer $split: $(( $(date +%s) - t0 )) s" | tee -a "$models/times-bn.txt"
   t0=$(date +%s)
-  "$bin" benchmark-grasping manifests/grounding.toml --data "$data" --split-mode "$split" \
+  "$bin" benchmark-grasping "$detect_manifest" --data "$data" --split-mode "$split" \
     --grounding "$grounding/best" --scorer "$scorer" \
     --json "$models/grasp-table4-learned-detected-$tag.json" \
     | tee "bench-results/grasp-table4-learned-detected-$tag.txt"

@@ -4,7 +4,9 @@ prints, per configuration, how many instructions had a candidate, how the execut
 ended (the MuJoCo trial's failure reasons) and how many lifted grasps held another part;
 and, for a learned region, its precision on the instructed part (`region_on_part /
 region_points`, per instruction and pooled) and how many instructions it put wholly on
-another part (precision under 0.2).
+another part (precision under 0.2). Reports with `mesh_check` (2026-12-22 on) add, per
+configuration, how many initial penetrations had the open hand meet the object's true mesh
+(geometry the view did not show) rather than only its convex decomposition.
 
 Usage: python3 scripts/table4_breakdown.py REPORT.json [REPORT.json ...]
 Standard library only, so any Python 3.8+ runs it.
@@ -28,7 +30,7 @@ def breakdown(path):
           f"scorer {report['scorer']}")
     per_row = [
         {"n": 0, "sampled": 0, "candidates": 0, "executed": 0, "lifted": 0, "on_part": 0,
-         "lifted_off_part": 0, "failures": Counter()}
+         "lifted_off_part": 0, "failures": Counter(), "pen_mesh": 0, "checked": False}
         for _ in rows
     ]
     for ins in report["instructions"]:
@@ -48,14 +50,21 @@ def breakdown(path):
                     r["lifted_off_part"] += 1
             else:
                 r["failures"][o["failure"] or "unknown"] += 1
+            if o.get("mesh_check") is not None:
+                r["checked"] = True
+                if o["failure"] == "initial_penetration" and o["mesh_check"] != "free":
+                    r["pen_mesh"] += 1
     reasons = sorted({k for r in per_row for k in r["failures"]})
-    head = ["configuration", "instr.", "no cand.", "executed", "lifted", "on part",
-            "lifted, off part"] + reasons
+    checked = any(r["checked"] for r in per_row)
+    head = (["configuration", "instr.", "no cand.", "executed", "lifted", "on part",
+             "lifted, off part"] + reasons
+            + (["penetration on the mesh"] if checked else []))
     lines = [head]
     for row, r in zip(rows, per_row):
         lines.append([describe(row), r["n"], r["n"] - r["candidates"], r["executed"], r["lifted"],
                       r["on_part"], r["lifted_off_part"]]
-                     + [r["failures"].get(k, 0) for k in reasons])
+                     + [r["failures"].get(k, 0) for k in reasons]
+                     + ([r["pen_mesh"]] if checked else []))
     widths = [max(len(str(line[i])) for line in lines) for i in range(len(head))]
     for line in lines:
         print("  " + "  ".join(str(v).rjust(w) if i else str(v).ljust(w)

@@ -91,6 +91,18 @@ fn benchmark_prints_table_iv_with_counts_that_add_up_and_is_deterministic() {
         assert_eq!(outs.len() as u64, n, "row {k}");
         let count = |f: &dyn Fn(&Value) -> bool| outs.iter().filter(|o| f(o)).count() as u64;
         assert_eq!(count(&|o| o["lifted"].as_bool().unwrap()), lifted);
+        // Every executed grasp says how its open hand met the true mesh; the rest say nothing.
+        assert_eq!(
+            count(&|o| ["free", "collides", "inside"]
+                .contains(&o["mesh_check"].as_str().unwrap_or("-"))),
+            executed,
+            "row {k}"
+        );
+        assert_eq!(
+            count(&|o| o["mesh_check"].is_null()),
+            n - executed,
+            "row {k}"
+        );
         assert_eq!(
             count(&|o| o["lifted"].as_bool().unwrap() && o["on_part"].as_bool().unwrap()),
             spec

@@ -3,8 +3,9 @@
 //! dataset.json, a second run resumes instead of starting over (and a finished one trains
 //! nothing), the JSON report carries the metrics, and the library's `load_scorer` scores the
 //! dataset's own grasps on a partial view identically twice; detected examples (the
-//! detector's candidates tried in MuJoCo) train to the same bytes twice; another dataset is
-//! refused.
+//! detector's candidates tried in MuJoCo) train to the same bytes twice, a resume with other
+//! detector settings is refused and a finished run reports without detecting its train
+//! split again; another dataset is refused.
 
 // Test helpers outside #[test] functions fail loudly by design.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -248,6 +249,41 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
         serde_json::from_str(&std::fs::read_to_string(md_det.join("checkpoint.json")).unwrap())
             .unwrap();
     assert_eq!(meta["training"]["examples"], "detected", "{meta}");
+    assert_eq!(
+        meta["training"]["train_examples"].as_u64(),
+        Some(n),
+        "{meta}"
+    );
+    assert_eq!(
+        meta["training"]["detect"]["occluded_depth_m"], 0.0,
+        "{meta}"
+    );
+    // Resuming with other detector settings would mix two example distributions.
+    let occluded = manifest(
+        tmp.path(),
+        "mug4",
+        &["mug"],
+        1,
+        "\n[grasp_detect]\noccluded_depth_m = 0.02\n",
+    );
+    let out = langshape(&[
+        "train-scorer",
+        occluded.to_str().unwrap(),
+        "--data",
+        b,
+        "--out",
+        md_det.to_str().unwrap(),
+        "--examples",
+        "detected",
+        "--epochs",
+        "2",
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        stdout_and_stderr(&out).contains("other [grasp_detect] settings"),
+        "{}",
+        stdout_and_stderr(&out)
+    );
     let stdout = ok(&[
         "eval-scorer",
         b,
@@ -280,4 +316,65 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
         "{}",
         stdout_and_stderr(&out)
     );
+}
+
+/// A finished detected-examples run used to detect and try its whole train split in MuJoCo
+/// again only to print the report; it now reads the split's size from the checkpoint and
+/// loads the validation split alone.
+#[test]
+fn a_finished_detected_scorer_reports_without_detecting_its_train_split_again() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Ten mugs: the 8/1/1 split gives the val split a mug, so the report is of val.
+    let m = tmp.path().join("mugs.toml");
+    std::fs::write(
+        &m,
+        "[build]\nname = \"mugs\"\nseed = 11\nshards = 1\n\n[source]\nkind = \"procedural\"\n\
+         per_category = 10\ncategories = [\"mug\"]\n\n[grasp_sample]\ngrasps_per_part = 4\n",
+    )
+    .unwrap();
+    let build = tmp.path().join("build");
+    build_ok(&m, &build);
+    let model = tmp.path().join("scorer");
+    let run = |json: &str| {
+        let json = tmp.path().join(json);
+        let out = langshape(&[
+            "train-scorer",
+            build.to_str().unwrap(),
+            "--out",
+            model.to_str().unwrap(),
+            "--examples",
+            "detected",
+            "--epochs",
+            "1",
+            "--batch-size",
+            "16",
+            "--num-points",
+            "32",
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        let text = stdout_and_stderr(&out);
+        assert!(out.status.success(), "{text}");
+        let mut r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        r.as_object_mut().unwrap().remove("train_examples_per_s");
+        (text, r)
+    };
+    let (first, r1) = run("a.json");
+    assert!(
+        first.contains("detecting and trying the train split"),
+        "{first}"
+    );
+    assert_eq!(r1["evaluated_on"], "val", "{r1}");
+    assert!(r1["train_examples"].as_u64().unwrap() > 0, "{r1}");
+    let (again, r2) = run("b.json");
+    assert!(
+        !again.contains("detecting and trying the train split"),
+        "{again}"
+    );
+    assert!(
+        again.contains("recorded in the finished checkpoint"),
+        "{again}"
+    );
+    assert_eq!(r2, r1);
 }

@@ -22,13 +22,14 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use langshape_geometry::gripper::GripperConfig;
-use langshape_geometry::{Pose, Rng, SeedKey, Similarity, pose_from_row_major};
+use langshape_geometry::{Mesh, Pose, Rng, SeedKey, Similarity, pose_from_row_major};
 use langshape_grasp_detect::{
     Candidate, CloudScene, ConfigMetrics, Configuration, DetectParams, GraspScorer,
     InstructionOutcome, QualityScorer, STAGE, Sampler, SamplingArea, Selection, finger_part,
     paper_configurations, relative_increase, select, summarize,
 };
 use langshape_grasp_label::{Decomposition, LabelParams, PartLookup, TablePlane, TrialScene};
+use langshape_grasp_sample::{GraspScene, GripperVerdict};
 use langshape_schema::{CloudKind, CloudRecord, category_by_name};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -782,6 +783,11 @@ pub struct ConfigOutcome {
     pub failure: Option<String>,
     /// The part each finger touched when the fingers closed (majority of its contacts).
     pub finger_parts: [Option<u8>; 2],
+    /// The hand at the grasp pose, fingers open, against the object's true mesh (`free`,
+    /// `collides` or `inside`; none when nothing ran). An `initial_penetration` with a free
+    /// hand comes from the trial's convex decomposition, one that collides from geometry
+    /// the view did not show.
+    pub mesh_check: Option<&'static str>,
 }
 
 /// One instruction of the benchmark.
@@ -835,6 +841,9 @@ struct Instruction {
 struct ObjectSim {
     scene: TrialScene,
     lookup: PartLookup,
+    /// The scaled mesh and its face labels, for [`ConfigOutcome::mesh_check`].
+    mesh: Mesh,
+    face_labels: Vec<u8>,
     /// For the per-placement scenes with a table.
     decomposition: Decomposition,
     label: LabelParams,
@@ -975,6 +984,8 @@ fn build_sims(dir: &Path, objects: &BTreeSet<String>) -> Result<BTreeMap<String,
                 ObjectSim {
                     scene,
                     lookup,
+                    mesh,
+                    face_labels: face_labels.clone(),
                     decomposition: d,
                     label: manifest.grasp_label.clone(),
                     gripper: manifest.gripper.clone(),
@@ -1033,6 +1044,15 @@ struct Exec {
     on_part: bool,
     failure: Option<String>,
     finger_parts: [Option<u8>; 2],
+    mesh_check: &'static str,
+}
+
+fn verdict_name(v: GripperVerdict) -> &'static str {
+    match v {
+        GripperVerdict::Free => "free",
+        GripperVerdict::Collides => "collides",
+        GripperVerdict::Inside => "inside",
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -1095,6 +1115,8 @@ fn run_instruction(
     let mut data = scene
         .make_data()
         .with_context(|| format!("{}: MuJoCo data", ins.object_id))?;
+    let mesh_scene = GraspScene::new(&sim.mesh, &sim.face_labels)
+        .with_context(|| format!("{}: mesh collision scene", ins.object_id))?;
     let mut outcomes = Vec::new();
     for area in [SamplingArea::PartGrounding, SamplingArea::Global] {
         let these: Vec<&(usize, Configuration)> =
@@ -1157,11 +1179,15 @@ fn run_instruction(
                     );
                     let [l, r] = sim.lookup.finger_labels(&contacts);
                     let finger_parts = [finger_part(&l), finger_part(&r)];
+                    let hand = sim.gripper.boxes(g.open_width_m);
                     Exec {
                         lifted: out.success,
                         on_part: finger_parts == [Some(ins.part_label); 2],
                         failure: out.failure.map(|f| f.as_str().to_string()),
                         finger_parts,
+                        mesh_check: verdict_name(
+                            mesh_scene.check_gripper(&g.cloud_from_grasp, &hand),
+                        ),
                     }
                 })
             });
@@ -1180,6 +1206,7 @@ fn run_instruction(
                 chosen: pick,
                 failure: exec.as_ref().and_then(|e| e.failure.clone()),
                 finger_parts: exec.as_ref().map_or([None; 2], |e| e.finger_parts),
+                mesh_check: exec.as_ref().map(|e| e.mesh_check),
             });
         }
     }

@@ -598,4 +598,17 @@ categories = ["mug", "knife"]
         bn.grounding.batch_norm = false;
         assert_eq!(plain, bn);
     }
+
+    /// `manifests/grounding-occluded.toml` reads the build of `manifests/grounding.toml`
+    /// too: the same dataset, grounding model and scorer, another detector setting.
+    #[test]
+    fn the_occluded_grounding_manifest_differs_from_the_grounding_one_in_occluded_depth_only() {
+        let dir = manifests_dir();
+        let plain = Manifest::load(&dir.join("grounding.toml")).unwrap();
+        let mut occluded = Manifest::load(&dir.join("grounding-occluded.toml")).unwrap();
+        assert_eq!(plain.grasp_detect.occluded_depth_m, 0.0);
+        assert_eq!(occluded.grasp_detect.occluded_depth_m, 0.02);
+        occluded.grasp_detect.occluded_depth_m = 0.0;
+        assert_eq!(plain, occluded);
+    }
 }

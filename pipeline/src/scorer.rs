@@ -343,6 +343,22 @@ fn split_name(m: SplitMode) -> &'static str {
     }
 }
 
+/// The train split's size, as a finished checkpoint records it.
+#[derive(Debug, Clone, Copy)]
+struct TrainCounts {
+    examples: usize,
+    skipped_empty: usize,
+}
+
+/// The counts in a checkpoint's `training` record (none before they were kept).
+fn recorded_counts(training: &serde_json::Value) -> Option<TrainCounts> {
+    let count = |key: &str| usize::try_from(training.get(key)?.as_u64()?).ok();
+    Some(TrainCounts {
+        examples: count("train_examples")?,
+        skipped_empty: count("train_skipped_empty")?,
+    })
+}
+
 /// `langshape train-scorer`: trains on the train split, reports validation metrics per epoch,
 /// checkpoints into `out` after every epoch and resumes from it (same dataset only), and
 /// keeps the epoch of the highest validation AUC in `out/best` (what loading `out` reads).
@@ -354,7 +370,12 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
     let fingerprint = dataset_fingerprint(&opts.dir)?;
     let gripper = dataset_gripper(&opts.dir)?;
     let meta_path = opts.out.join(langshape_grasp_score::checkpoint::META_FILE);
-    let (model, start_epoch, mut step, moments) = if meta_path.exists() {
+    // Detected examples depend on the detector's settings: the checkpoint records them, so
+    // a resume never mixes two example distributions.
+    let detect_json = (p.examples == ExampleSource::Detected)
+        .then(|| serde_json::to_value(&opts.detect))
+        .transpose()?;
+    let (model, start_epoch, mut step, moments, recorded) = if meta_path.exists() {
         let (model, meta) = load_checkpoint(&opts.out, &candle_core::Device::Cpu)
             .with_context(|| format!("reading the checkpoint in {}", opts.out.display()))?;
         if meta.dataset_fingerprint != fingerprint {
@@ -387,13 +408,31 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
                 opts.out.display()
             );
         }
+        // Parsed, so a setting added since (at its default) is no difference.
+        if detect_json.is_some()
+            && let Some(then) = meta.training.get("detect").filter(|v| !v.is_null())
+            && serde_json::from_value::<langshape_grasp_detect::DetectParams>(then.clone())
+                .ok()
+                .as_ref()
+                != Some(&opts.detect)
+        {
+            bail!(
+                "{}: the checkpoint's examples were detected with other [grasp_detect] settings ({then}); use another --out",
+                opts.out.display()
+            );
+        }
         eprintln!(
             "resuming from {} (epoch {}, step {})",
             opts.out.display(),
             meta.epoch,
             meta.step
         );
-        (model, meta.epoch, meta.step, moments)
+        let recorded = if meta.epoch >= p.epochs {
+            recorded_counts(&meta.training)
+        } else {
+            None
+        };
+        (model, meta.epoch, meta.step, moments, recorded)
     } else {
         let mut config = ScorerConfig::new(p.encoder);
         config.num_points = p.num_points;
@@ -402,6 +441,7 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
             ScorerModel::new(config, &candle_core::Device::Cpu)?,
             0,
             0,
+            None,
             None,
         )
     };
@@ -425,33 +465,54 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
             )
         }
     };
-    let train_data = load("train")?;
     let val_data = load("val")?;
-    if train_data.examples.is_empty() {
-        bail!(
-            "{}: no labelled grasps with a non-empty crop in the {} train split ({} unlabelled, {} empty)",
-            opts.dir.display(),
-            split_name(split_mode),
-            train_data.unlabelled,
-            train_data.skipped_empty
-        );
-    }
-    let positives = train_data.examples.iter().filter(|e| e.success).count();
-    let mut inside: Vec<usize> = train_data
-        .examples
-        .iter()
-        .map(|e| e.crop.points_inside)
-        .collect();
-    inside.sort_unstable();
-    eprintln!(
-        "train: {} examples ({} successes) over {} parts, {} empty crops skipped, median {} points between the fingers; val: {} examples",
-        train_data.examples.len(),
-        positives,
-        train_data.groups,
-        train_data.skipped_empty,
-        inside[inside.len() / 2],
-        val_data.examples.len()
-    );
+    // A finished run trains nothing: its train split's size comes from the checkpoint
+    // instead of detecting and trying the split again (minutes of MuJoCo), unless the
+    // report has to be of the train split.
+    let (train_data, counts) = match recorded {
+        Some(c) if !val_data.examples.is_empty() => {
+            eprintln!(
+                "train: {} examples, {} empty crops skipped (recorded in the finished checkpoint, not loaded again); val: {} examples",
+                c.examples,
+                c.skipped_empty,
+                val_data.examples.len()
+            );
+            (ScorerExamples::default(), c)
+        }
+        _ => {
+            let train_data = load("train")?;
+            if train_data.examples.is_empty() {
+                bail!(
+                    "{}: no labelled grasps with a non-empty crop in the {} train split ({} unlabelled, {} empty)",
+                    opts.dir.display(),
+                    split_name(split_mode),
+                    train_data.unlabelled,
+                    train_data.skipped_empty
+                );
+            }
+            let positives = train_data.examples.iter().filter(|e| e.success).count();
+            let mut inside: Vec<usize> = train_data
+                .examples
+                .iter()
+                .map(|e| e.crop.points_inside)
+                .collect();
+            inside.sort_unstable();
+            eprintln!(
+                "train: {} examples ({} successes) over {} parts, {} empty crops skipped, median {} points between the fingers; val: {} examples",
+                train_data.examples.len(),
+                positives,
+                train_data.groups,
+                train_data.skipped_empty,
+                inside[inside.len() / 2],
+                val_data.examples.len()
+            );
+            let c = TrainCounts {
+                examples: train_data.examples.len(),
+                skipped_empty: train_data.skipped_empty,
+            };
+            (train_data, c)
+        }
+    };
     // The best AUC so far when resuming: what `best/` recorded (none before best-epoch
     // selection existed: the first resumed epoch starts the record).
     let best_dir = opts.out.join(BEST_DIR);
@@ -477,6 +538,9 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
             "epochs": p.epochs,
             "max_examples": p.max_examples_per_epoch,
             "examples": p.examples,
+            "detect": detect_json,
+            "train_examples": counts.examples,
+            "train_skipped_empty": counts.skipped_empty,
             "val": epoch_metrics,
         })
     };
@@ -570,8 +634,8 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         encoder: trainer.model.config.encoder,
         epochs_done: p.epochs.max(start_epoch),
         steps_done: step,
-        train_examples: train_data.examples.len(),
-        train_skipped_empty: train_data.skipped_empty,
+        train_examples: counts.examples,
+        train_skipped_empty: counts.skipped_empty,
         val_examples: val_data.examples.len(),
         train_examples_per_s: (seconds > 0.0).then(|| trained as f64 / seconds),
         best_epoch: best_meta.epoch,

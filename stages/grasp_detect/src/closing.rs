@@ -223,7 +223,7 @@ impl CloudScene<'_> {
                     (width + 2.0 * params.pregrasp_clearance_m).min(max_open)
                 };
                 let boxes = Self::approach_boxes(task, open);
-                if !self.hand_free(&cloud_from_grasp, &boxes, task, rej) {
+                if !self.hand_free(&cloud_from_grasp, &boxes, open, task, rej) {
                     continue;
                 }
                 out.candidates.push(self.candidate(
@@ -457,6 +457,72 @@ mod tests {
         .validate()
         .unwrap_err();
         assert!(e.to_string().contains("hands_per_trial"), "{e}");
+    }
+
+    /// Whether a hand opened to `open_m` at `cloud_from_grasp` reaches into the true 4 cm
+    /// cube (by samples 1 mm apart inside the boxes, 1 mm of contact allowed).
+    fn hand_enters_cube(cloud_from_grasp: &Pose, open_m: f64) -> bool {
+        let h = 0.019;
+        GripperConfig::default().boxes(open_m).iter().any(|b| {
+            let e = b.half_extents_m;
+            let n = e.map(|v| (2000.0 * v).ceil() as i32);
+            (0..=n[0]).any(|i| {
+                (0..=n[1]).any(|j| {
+                    (0..=n[2]).any(|k| {
+                        let local = nalgebra::Point3::new(
+                            -e[0] + 0.001 * i as f64,
+                            -e[1] + 0.001 * j as f64,
+                            -e[2] + 0.001 * k as f64,
+                        );
+                        let q = cloud_from_grasp * b.grasp_from_box * local;
+                        q.x.abs() < h && q.y.abs() < h && q.z.abs() < h
+                    })
+                })
+            })
+        })
+    }
+
+    #[test]
+    fn occluded_depth_keeps_the_hand_out_of_the_cube_side_the_view_does_not_show() {
+        let pts = single_view_cube();
+        let run = |occluded_depth_m: f64| {
+            let params = DetectParams {
+                occluded_depth_m,
+                ..DetectParams::default()
+            };
+            let scene = CloudScene::new(&pts, &params, Some(EYE)).unwrap();
+            scene
+                .detect(
+                    None,
+                    &GripperConfig::default(),
+                    &params,
+                    None,
+                    &mut Rng::from_u64(4),
+                )
+                .unwrap()
+        };
+        let entering = |d: &Detection| {
+            d.candidates
+                .iter()
+                .filter(|c| hand_enters_cube(&c.cloud_from_grasp, c.open_width_m))
+                .count()
+        };
+        let off = run(0.0);
+        assert_eq!(off.rejected.approach_hidden, 0);
+        assert!(
+            entering(&off) > 0,
+            "the cloud check alone lets hands into the cube"
+        );
+        let on = run(0.02);
+        assert!(on.rejected.approach_hidden > 0, "{:?}", on.rejected);
+        assert!(!on.candidates.is_empty(), "{:?}", on.rejected);
+        assert_eq!(
+            entering(&on),
+            0,
+            "{} of {}",
+            entering(&on),
+            on.candidates.len()
+        );
     }
 
     #[test]

@@ -9,6 +9,7 @@ use langshape_geometry::gripper::{GripperBox, GripperConfig};
 use langshape_geometry::{Pose, Rng};
 use nalgebra::{Point3, Translation3, Vector3};
 
+use crate::hidden::ViewShadow;
 use crate::normals::{Facing, Tree, build_tree, normals_with_tree, p64};
 use crate::{DetectError, DetectParams, Sampler};
 
@@ -78,6 +79,9 @@ pub struct Rejections {
     pub approach_collides: u32,
     /// Approaches with a gripper corner below the table.
     pub approach_below_table: u32,
+    /// Approaches whose hand at the grasp pose reaches into the slab the view hides behind
+    /// its points (`occluded_depth_m`).
+    pub approach_hidden: u32,
 }
 
 /// The outcome of one detection.
@@ -103,6 +107,8 @@ pub struct CloudScene<'c> {
     pub(crate) centroid: Point3<f64>,
     /// The sensor of every point (one for a single view, none for a full cloud).
     pub(crate) viewpoints: Viewpoints,
+    /// A single view's points as its sensor sees them (none for merged or full clouds).
+    pub(crate) shadow: Option<ViewShadow>,
 }
 
 pub(crate) enum Viewpoints {
@@ -216,10 +222,15 @@ impl<'c> CloudScene<'c> {
                 .fold(Vector3::zeros(), |a, p| a + p64(p).coords)
                 / points.len() as f64,
         );
+        let shadow = match facing {
+            Facing::Viewpoint(v) => ViewShadow::new(points, &tree, Point3::from(*v), centroid),
+            _ => None,
+        };
         Ok(Self {
             points,
             normals,
             centroid,
+            shadow,
             viewpoints: match facing {
                 Facing::Centroid => Viewpoints::None,
                 Facing::Viewpoint(v) => Viewpoints::One(Point3::from(*v)),
@@ -332,11 +343,14 @@ impl<'c> CloudScene<'c> {
     }
 
     /// Whether the hand's `boxes` at `cloud_from_grasp` stay above the table and hold no
-    /// cloud point; otherwise counts why (the table first: 24 corners, not the cloud).
+    /// cloud point, and (with `occluded_depth_m` on a single view) whether the hand opened to
+    /// `open_m` at the grasp pose keeps out of the slab the view hides behind its points;
+    /// otherwise counts why (the table first: 24 corners, not the cloud).
     pub(crate) fn hand_free(
         &self,
         cloud_from_grasp: &Pose,
         boxes: &[GripperBox],
+        open_m: f64,
         task: &Task<'_>,
         rej: &mut Rejections,
     ) -> bool {
@@ -352,6 +366,16 @@ impl<'c> CloudScene<'c> {
         if self.boxes_hit_cloud(cloud_from_grasp, boxes) {
             rej.approach_collides += 1;
             return false;
+        }
+        let depth_m = task.params.occluded_depth_m;
+        if let Some(shadow) = self.shadow.as_ref().filter(|_| depth_m > 0.0) {
+            // The final pose only: that is where the trial checks penetration, and the
+            // approach comes from the sensor's side, which the view shows free.
+            let hand = task.gripper.boxes(open_m);
+            if shadow.hides_hand(cloud_from_grasp, &hand, task.params.line_radius_m, depth_m) {
+                rej.approach_hidden += 1;
+                return false;
+            }
         }
         true
     }
@@ -572,7 +596,7 @@ impl<'c> CloudScene<'c> {
                     Translation3::from(centre.coords),
                     rotation_from_axes(x, v, z),
                 );
-                if !self.hand_free(&cloud_from_grasp, &boxes, task, rej) {
+                if !self.hand_free(&cloud_from_grasp, &boxes, open, task, rej) {
                     continue;
                 }
                 out.candidates.push(self.candidate(

@@ -10,12 +10,14 @@
 //! friction cone, the far contact on the closing line among the cloud's points; needs both
 //! sides). Either keeps a grasp only when its contacts are in the region, no cloud point lies
 //! inside the gripper's finger and palm boxes (swept along the final approach) and the
-//! gripper stays above the table. Sampling stops at `max_trials` (150) or `max_candidates`
+//! gripper stays above the table (and, with `occluded_depth_m` on a single view, out of the
+//! slab the view hides behind its points). Sampling stops at `max_trials` (150) or `max_candidates`
 //! (20), the paper's rule. A scorer ([`GraspScorer`]) ranks candidates; selection is the
 //! highest score or a random candidate.
 
 mod closing;
 mod detect;
+mod hidden;
 mod metrics;
 mod normals;
 mod params;

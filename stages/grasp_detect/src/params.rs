@@ -103,6 +103,12 @@ pub struct DetectParams {
     /// points against the 150-trial limit; 1 keeps only the trial's deepest free pose. The
     /// stop (`max_candidates`) is checked after every candidate.
     pub hands_per_trial: u32,
+    /// Single views: a hand (opened for the approach, at the grasp pose) with any part
+    /// more than `line_radius_m` and less than this far behind an observed point, along the
+    /// sensor's view axis, is rejected: one view does not show the object's far side, and
+    /// what it hides is most likely right behind its visible surface. 0 turns the check
+    /// off; merged and full clouds are not checked.
+    pub occluded_depth_m: f64,
 }
 
 impl Default for DetectParams {
@@ -126,6 +132,7 @@ impl Default for DetectParams {
             depth_step_m: 0.005,
             full_opening: false,
             hands_per_trial: 8,
+            occluded_depth_m: 0.0,
         }
     }
 }
@@ -216,6 +223,7 @@ impl DetectParams {
             ("approach_distance_m", self.approach_distance_m),
             ("table_clearance_m", self.table_clearance_m),
             ("min_hold_depth_m", self.min_hold_depth_m),
+            ("occluded_depth_m", self.occluded_depth_m),
         ] {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
                 return bad(field, format!("must be a length in [0, 1] metres, got {v}"));
