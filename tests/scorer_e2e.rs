@@ -208,27 +208,8 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
     let detected = |name: &str| {
         let out_dir = tmp.path().join(name);
         let json = tmp.path().join(format!("{name}.json"));
-        let text = ok(&[
-            "train-scorer",
-            b,
-            "--out",
-            out_dir.to_str().unwrap(),
-            "--examples",
-            "detected",
-            "--epochs",
-            "1",
-            "--batch-size",
-            "16",
-            "--num-points",
-            "32",
-            "--json",
-            json.to_str().unwrap(),
-        ]);
+        let (text, r) = train_detected(&build, &out_dir, &json);
         assert!(text.contains("train split: examples"), "{text}");
-        let mut r: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-        // the one figure that is a timing
-        r.as_object_mut().unwrap().remove("train_examples_per_s");
         let meta: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(out_dir.join("checkpoint.json")).unwrap(),
         )
@@ -335,31 +316,7 @@ fn a_finished_detected_scorer_reports_without_detecting_its_train_split_again() 
     let build = tmp.path().join("build");
     build_ok(&m, &build);
     let model = tmp.path().join("scorer");
-    let run = |json: &str| {
-        let json = tmp.path().join(json);
-        let out = langshape(&[
-            "train-scorer",
-            build.to_str().unwrap(),
-            "--out",
-            model.to_str().unwrap(),
-            "--examples",
-            "detected",
-            "--epochs",
-            "1",
-            "--batch-size",
-            "16",
-            "--num-points",
-            "32",
-            "--json",
-            json.to_str().unwrap(),
-        ]);
-        let text = stdout_and_stderr(&out);
-        assert!(out.status.success(), "{text}");
-        let mut r: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-        r.as_object_mut().unwrap().remove("train_examples_per_s");
-        (text, r)
-    };
+    let run = |json: &str| train_detected(&build, &model, &tmp.path().join(json));
     let (first, r1) = run("a.json");
     assert!(
         first.contains("detecting and trying the train split"),
@@ -377,4 +334,35 @@ fn a_finished_detected_scorer_reports_without_detecting_its_train_split_again() 
         "{again}"
     );
     assert_eq!(r2, r1);
+}
+
+/// One small epoch of `train-scorer BUILD --out OUT --examples detected`, its report to
+/// `json`: what the run printed (it must succeed) and the report without its one timing.
+fn train_detected(
+    build: &std::path::Path,
+    out: &std::path::Path,
+    json: &std::path::Path,
+) -> (String, serde_json::Value) {
+    let run = langshape(&[
+        "train-scorer",
+        build.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--examples",
+        "detected",
+        "--epochs",
+        "1",
+        "--batch-size",
+        "16",
+        "--num-points",
+        "32",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let text = stdout_and_stderr(&run);
+    assert!(run.status.success(), "{text}");
+    let mut r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+    r.as_object_mut().unwrap().remove("train_examples_per_s");
+    (text, r)
 }

@@ -274,17 +274,21 @@ mod tests {
     }
 
     fn detect(sampler: Sampler, region: Option<&[bool]>, seed: u64) -> Detection {
-        let pts = single_view_cube();
         let params = DetectParams {
             sampler,
             ..DetectParams::default()
         };
-        let scene = CloudScene::new(&pts, &params, Some(EYE)).unwrap();
+        detect_with(&params, region, seed)
+    }
+
+    fn detect_with(params: &DetectParams, region: Option<&[bool]>, seed: u64) -> Detection {
+        let pts = single_view_cube();
+        let scene = CloudScene::new(&pts, params, Some(EYE)).unwrap();
         scene
             .detect(
                 region,
                 &GripperConfig::default(),
-                &params,
+                params,
                 None,
                 &mut Rng::from_u64(seed),
             )
@@ -484,22 +488,12 @@ mod tests {
 
     #[test]
     fn occluded_depth_keeps_the_hand_out_of_the_cube_side_the_view_does_not_show() {
-        let pts = single_view_cube();
         let run = |occluded_depth_m: f64| {
             let params = DetectParams {
                 occluded_depth_m,
                 ..DetectParams::default()
             };
-            let scene = CloudScene::new(&pts, &params, Some(EYE)).unwrap();
-            scene
-                .detect(
-                    None,
-                    &GripperConfig::default(),
-                    &params,
-                    None,
-                    &mut Rng::from_u64(4),
-                )
-                .unwrap()
+            detect_with(&params, None, 4)
         };
         let entering = |d: &Detection| {
             d.candidates
