@@ -611,6 +611,7 @@ pub fn print_grasp(r: &GraspReport) {
         ("no free approach", j.no_free_approach),
         ("poses colliding", j.approach_collides),
         ("poses below the table", j.approach_below_table),
+        ("poses in the view's hidden slab", j.approach_hidden),
     ];
     let listed: Vec<String> = reasons
         .iter()
@@ -1060,6 +1061,7 @@ fn run_instruction(
     ins: &Instruction,
     views: &[CloudRecord],
     sim: &ObjectSim,
+    mesh_scene: &GraspScene<'_>,
     rows: &[(usize, Configuration)],
     grounding: &Grounding,
     scoring: &Scoring,
@@ -1115,8 +1117,6 @@ fn run_instruction(
     let mut data = scene
         .make_data()
         .with_context(|| format!("{}: MuJoCo data", ins.object_id))?;
-    let mesh_scene = GraspScene::new(&sim.mesh, &sim.face_labels)
-        .with_context(|| format!("{}: mesh collision scene", ins.object_id))?;
     let mut outcomes = Vec::new();
     for area in [SamplingArea::PartGrounding, SamplingArea::Global] {
         let these: Vec<&(usize, Configuration)> =
@@ -1372,6 +1372,16 @@ pub fn benchmark(opts: &BenchOptions) -> Result<BenchReport> {
     let objects: BTreeSet<String> = instructions.iter().map(|i| i.object_id.clone()).collect();
     let clouds = read_clouds(&opts.dir, &objects, opts.observation)?;
     let sims = build_sims(&opts.dir, &objects)?;
+    // One collision scene per object for `mesh_check` (its BVH is built once, not per
+    // instruction).
+    let mesh_scenes: BTreeMap<&String, GraspScene<'_>> = sims
+        .iter()
+        .map(|(id, sim)| {
+            GraspScene::new(&sim.mesh, &sim.face_labels)
+                .map(|g| (id, g))
+                .with_context(|| format!("{id}: mesh collision scene"))
+        })
+        .collect::<Result<_>>()?;
     let configs = paper_configurations();
     let params = opts.detect.clone();
     let results: Vec<Result<InstructionReport>> = instructions
@@ -1384,13 +1394,15 @@ pub fn benchmark(opts: &BenchOptions) -> Result<BenchReport> {
                 .filter(|(_, c)| c.one_best_part == ins.one_best_part)
                 .collect();
             let views = clouds.get(&ins.object_id).map(Vec::as_slice).unwrap_or(&[]);
-            let sim = sims
+            let (sim, mesh_scene) = sims
                 .get(&ins.object_id)
+                .zip(mesh_scenes.get(&ins.object_id))
                 .with_context(|| format!("{}: no trial scene", ins.object_id))?;
             run_instruction(
                 ins,
                 views,
                 sim,
+                mesh_scene,
                 &rows,
                 &grounding,
                 &scoring,

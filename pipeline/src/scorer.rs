@@ -409,7 +409,7 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
             );
         }
         // Parsed, so a setting added since (at its default) is no difference.
-        if detect_json.is_some()
+        if p.examples == ExampleSource::Detected
             && let Some(then) = meta.training.get("detect").filter(|v| !v.is_null())
             && serde_json::from_value::<langshape_grasp_detect::DetectParams>(then.clone())
                 .ok()

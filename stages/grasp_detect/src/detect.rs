@@ -107,8 +107,9 @@ pub struct CloudScene<'c> {
     pub(crate) centroid: Point3<f64>,
     /// The sensor of every point (one for a single view, none for a full cloud).
     pub(crate) viewpoints: Viewpoints,
-    /// A single view's points as its sensor sees them (none for merged or full clouds).
-    pub(crate) shadow: Option<ViewShadow>,
+    /// A single view's points as its sensor sees them, built on the first check that needs
+    /// it (`occluded_depth_m` > 0; none for merged or full clouds).
+    pub(crate) shadow: std::sync::OnceLock<Option<ViewShadow>>,
 }
 
 pub(crate) enum Viewpoints {
@@ -222,15 +223,11 @@ impl<'c> CloudScene<'c> {
                 .fold(Vector3::zeros(), |a, p| a + p64(p).coords)
                 / points.len() as f64,
         );
-        let shadow = match facing {
-            Facing::Viewpoint(v) => ViewShadow::new(points, &tree, Point3::from(*v), centroid),
-            _ => None,
-        };
         Ok(Self {
             points,
             normals,
             centroid,
-            shadow,
+            shadow: std::sync::OnceLock::new(),
             viewpoints: match facing {
                 Facing::Centroid => Viewpoints::None,
                 Facing::Viewpoint(v) => Viewpoints::One(Point3::from(*v)),
@@ -368,7 +365,7 @@ impl<'c> CloudScene<'c> {
             return false;
         }
         let depth_m = task.params.occluded_depth_m;
-        if let Some(shadow) = self.shadow.as_ref().filter(|_| depth_m > 0.0) {
+        if let Some(shadow) = (depth_m > 0.0).then(|| self.view_shadow()).flatten() {
             // The final pose only: that is where the trial checks penetration, and the
             // approach comes from the sensor's side, which the view shows free.
             let hand = task.gripper.boxes(open_m);
@@ -378,6 +375,20 @@ impl<'c> CloudScene<'c> {
             }
         }
         true
+    }
+
+    /// The single view's [`ViewShadow`] (none for merged or full clouds, or a cloud whose
+    /// k-d tree cannot be built: then the check is skipped, as for a merged cloud).
+    fn view_shadow(&self) -> Option<&ViewShadow> {
+        self.shadow
+            .get_or_init(|| match &self.viewpoints {
+                Viewpoints::One(eye) => {
+                    let tree = build_tree(self.points).ok()?;
+                    ViewShadow::new(self.points, &tree, *eye, self.centroid)
+                }
+                _ => None,
+            })
+            .as_ref()
     }
 
     /// The candidate with contacts `[a, b]` (cloud indices, left and right finger).
