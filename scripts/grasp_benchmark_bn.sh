@@ -25,7 +25,13 @@
 # detector's occlusion-aware hand check; the grounding model is the same): the scorer in
 # build/grounding-models/scorer-detected-occ-SPLIT, the tables tagged occ-bn-eN-SPLIT.
 #
-# Usage: [EPOCHS=N] [OCCLUDED=1] bash scripts/grasp_benchmark_bn.sh [SPLIT...]   (default: part_wise object_wise)
+# DETECT_MANIFEST=FILE DETECT_TAG=T does the same with any manifest's [grasp_detect] (a copy
+# of manifests/grounding.toml with other keys in that section): the scorer in
+# scorer-detected-T-SPLIT, the tables tagged T-bn-eN-SPLIT. OCCLUDED=1 is
+# DETECT_MANIFEST=manifests/grounding-occluded.toml DETECT_TAG=occ.
+#
+# Usage: [EPOCHS=N] [OCCLUDED=1 | DETECT_MANIFEST=FILE DETECT_TAG=T] bash scripts/grasp_benchmark_bn.sh [SPLIT...]
+#        (default splits: part_wise object_wise)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 manifest=manifests/grounding-bn.toml
@@ -39,6 +45,14 @@ occ=
 if [ -n "${OCCLUDED:-}" ]; then
   detect_manifest=manifests/grounding-occluded.toml
   occ=occ-
+fi
+if [ -n "${DETECT_MANIFEST:-}" ]; then
+  if [ -n "${OCCLUDED:-}" ] || [ -z "${DETECT_TAG:-}" ]; then
+    echo "DETECT_MANIFEST needs DETECT_TAG (the name of its scorer and tables) and no OCCLUDED" >&2
+    exit 2
+  fi
+  detect_manifest=$DETECT_MANIFEST
+  occ=$DETECT_TAG-
 fi
 if [ ${#splits[@]} -eq 0 ]; then splits=(part_wise object_wise); fi
 

@@ -265,17 +265,76 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
         "{}",
         stdout_and_stderr(&out)
     );
-    let stdout = ok(&[
+    // Under the build's settings, those it was trained under, it evaluates without a note;
+    // under others (`--detect` takes a manifest's [grasp_detect]) it says so.
+    let eval_detected = |extra: &[&str]| {
+        let mut a = vec![
+            "eval-scorer",
+            b,
+            "--model",
+            md_det.to_str().unwrap(),
+            "--split",
+            "train",
+            "--examples",
+            "detected",
+        ];
+        a.extend_from_slice(extra);
+        let out = langshape(&a);
+        assert!(out.status.success(), "{}", stdout_and_stderr(&out));
+        stdout_and_stderr(&out)
+    };
+    let text = eval_detected(&[]);
+    assert!(text.contains("AUC"), "{text}");
+    assert!(!text.contains("other [grasp_detect] settings"), "{text}");
+    let text = eval_detected(&["--detect", occluded.to_str().unwrap()]);
+    assert!(
+        text.contains("other [grasp_detect] settings than --detect's"),
+        "{text}"
+    );
+    let out = langshape(&[
         "eval-scorer",
         b,
         "--model",
         md_det.to_str().unwrap(),
-        "--split",
-        "train",
-        "--examples",
-        "detected",
+        "--detect",
+        occluded.to_str().unwrap(),
     ]);
-    assert!(stdout.contains("AUC"), "{stdout}");
+    assert!(!out.status.success());
+    assert!(
+        stdout_and_stderr(&out).contains("add --examples detected"),
+        "{}",
+        stdout_and_stderr(&out)
+    );
+    let cloud = std::fs::read_dir(build.join("clouds"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "parquet"))
+        .unwrap();
+    let grasp_json = tmp.path().join("grasp.json");
+    let grasp = |extra: &[&str]| {
+        let mut a = vec![
+            "grasp",
+            "--cloud",
+            cloud.to_str().unwrap(),
+            "--row",
+            "1",
+            "--scorer",
+            md_det.to_str().unwrap(),
+            "--json",
+            grasp_json.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        let out = langshape(&a);
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&grasp_json).unwrap()).unwrap();
+        (stdout_and_stderr(&out), report)
+    };
+    let (text, report) = grasp(&[]);
+    assert!(!text.contains("other [grasp_detect] settings"), "{text}");
+    assert_eq!(report["detect"]["occluded_depth_m"], 0.0, "{report}");
+    let (text, report) = grasp(&["--detect", occluded.to_str().unwrap()]);
+    assert!(text.contains("than --detect's"), "{text}");
+    assert_eq!(report["detect"]["occluded_depth_m"], 0.02, "{report}");
     let out = langshape(&["train-scorer", b, "--out", md, "--examples", "detcted"]);
     assert!(!out.status.success());
     assert!(

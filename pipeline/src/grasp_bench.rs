@@ -51,6 +51,33 @@ pub type ScoreFn = dyn Fn(&[[f32; 3]], &[Candidate]) -> Result<Vec<f32>> + Send 
 pub struct Scoring {
     pub name: String,
     pub score: Box<ScoreFn>,
+    /// The `[grasp_detect]` a detected-examples scorer was trained under: its scores are
+    /// fitted to that candidate distribution (`None`: the analytic score, or dataset
+    /// examples).
+    pub trained_detect: Option<DetectParams>,
+}
+
+impl Scoring {
+    /// See [`detect_mismatch_note`].
+    pub fn detect_mismatch_note(&self, in_use: &DetectParams, source: &str) -> Option<String> {
+        detect_mismatch_note(&self.name, self.trained_detect.as_ref(), in_use, source)
+    }
+}
+
+/// A note when candidates are detected with other `[grasp_detect]` settings (`in_use`, from
+/// `source`) than the scorer `name` was trained on (`trained`): its scores were fitted to
+/// another candidate distribution.
+pub fn detect_mismatch_note(
+    name: &str,
+    trained: Option<&DetectParams>,
+    in_use: &DetectParams,
+    source: &str,
+) -> Option<String> {
+    (trained? != in_use).then(|| {
+        format!(
+            "note: {name} was trained on candidates detected with other [grasp_detect] settings than {source}'s; detect with the manifest it was trained under to rank the candidates it learned from"
+        )
+    })
 }
 
 /// Wraps any [`GraspScorer`] (the learned scorer implements it at merge).
@@ -59,6 +86,7 @@ pub fn scoring_from<S: GraspScorer + Send + Sync + 'static>(s: S) -> Scoring {
     Scoring {
         name,
         score: Box::new(move |cloud, grasps| s.score(cloud, grasps).map_err(anyhow::Error::from)),
+        trained_detect: None,
     }
 }
 
@@ -77,8 +105,10 @@ pub fn load_scorer(dir: &Path) -> Result<Scoring> {
         return Ok(quality_scoring());
     }
     let scorer = crate::scorer::load_scorer(dir)?;
+    let trained_detect = scorer.meta().and_then(crate::scorer::recorded_detect);
     Ok(Scoring {
         name: format!("PointNetGPD scorer ({})", dir.display()),
+        trained_detect,
         score: Box::new(move |cloud, grasps| {
             let poses: Vec<Pose> = grasps.iter().map(|c| c.cloud_from_grasp).collect();
             Ok(scorer.score(cloud, &poses, 0)?)
@@ -194,20 +224,15 @@ fn build_gripper(dir: Option<&Path>) -> GripperConfig {
         .map_or_else(GripperConfig::default, |m| m.gripper)
 }
 
-/// The build manifest's `[grasp_detect]` (defaults without one), the sampler overridden.
-fn detect_params(dir: Option<&Path>, sampler: Option<Sampler>) -> DetectParams {
-    let mut p = dir
-        .and_then(|d| read_manifest_copy(&BuildDir::new(d)).ok())
-        .map_or_else(DetectParams::default, |m| m.grasp_detect);
-    if let Some(s) = sampler {
-        p.sampler = s;
-    }
-    p
+/// The `[grasp_detect]` a build was made with (defaults without one, or outside a build).
+fn detect_params(dir: Option<&Path>) -> DetectParams {
+    dir.and_then(|d| read_manifest_copy(&BuildDir::new(d)).ok())
+        .map_or_else(DetectParams::default, |m| m.grasp_detect)
 }
 
 /// The `[grasp_detect]` a build was made with (defaults without one).
 pub fn build_detect_params(dir: &Path) -> DetectParams {
-    detect_params(Some(dir), None)
+    detect_params(Some(dir))
 }
 
 /// A view's sensor position in the object (cloud) frame and its `world_from_object`.
@@ -294,7 +319,10 @@ pub struct GraspRequest {
     pub scorer: Option<PathBuf>,
     pub preview: Option<PathBuf>,
     pub seed: u64,
-    /// Overrides the build manifest's `grasp_detect.sampler`.
+    /// A manifest whose `[grasp_detect]` replaces the build's (a build's clouds) or the
+    /// defaults (a PLY / NPY file): the settings a scorer was trained under.
+    pub detect_manifest: Option<PathBuf>,
+    /// Overrides the `[grasp_detect]` sampler in use.
     pub sampler: Option<Sampler>,
     /// The sensor's position in the cloud's frame (normals face it, approaches come from
     /// it); default: a clouds row's camera, else normals face away from the centroid.
@@ -351,6 +379,8 @@ pub struct GraspReport {
     pub cap_reached: bool,
     /// Why the other trials were turned down.
     pub rejected: langshape_grasp_detect::Rejections,
+    /// The `[grasp_detect]` settings the candidates were sampled with.
+    pub detect: DetectParams,
     pub best: Option<ChosenGrasp>,
     /// The cloud is a build's clouds row (object frame), not a PLY / NPY file.
     pub build_cloud: bool,
@@ -405,7 +435,17 @@ pub fn grasp(req: &GraspRequest) -> Result<GraspReport> {
         (external_record(&req.cloud)?, None)
     };
     let gripper = build_gripper(build_dir.as_deref());
-    let params = detect_params(build_dir.as_deref(), req.sampler);
+    let mut params = match &req.detect_manifest {
+        Some(path) => {
+            crate::manifest::Manifest::load(path)
+                .with_context(|| format!("--detect {}", path.display()))?
+                .grasp_detect
+        }
+        None => detect_params(build_dir.as_deref()),
+    };
+    if let Some(s) = req.sampler {
+        params.sampler = s;
+    }
     let (viewpoint, world_from_object) = match req.viewpoint_m {
         Some(v) => (Some(v), view_frames(&cloud).1),
         None => view_frames(&cloud),
@@ -457,6 +497,17 @@ pub fn grasp(req: &GraspRequest) -> Result<GraspReport> {
         &mut rng,
     )?;
     let scoring = req.scorer.as_deref().map(load_scorer).transpose()?;
+    let source = match (&req.detect_manifest, &build_dir) {
+        (Some(_), _) => "--detect",
+        (None, Some(_)) => "the build",
+        (None, None) => "the defaults",
+    };
+    if let Some(note) = scoring
+        .as_ref()
+        .and_then(|s| s.detect_mismatch_note(&params, source))
+    {
+        eprintln!("{note}");
+    }
     let (selection, pick, score) = match &scoring {
         None => {
             let i = select(det.candidates.len(), &[], Selection::Random, &mut rng);
@@ -506,6 +557,7 @@ pub fn grasp(req: &GraspRequest) -> Result<GraspReport> {
         candidates: det.candidates.len(),
         cap_reached: det.cap_reached,
         rejected: det.rejected,
+        detect: params,
         best,
         build_cloud: is_table,
     })
@@ -842,9 +894,8 @@ struct Instruction {
 struct ObjectSim {
     scene: TrialScene,
     lookup: PartLookup,
-    /// The scaled mesh and its face labels, for [`ConfigOutcome::mesh_check`].
+    /// The scaled mesh, for [`ConfigOutcome::mesh_check`] (its face labels are `lookup`'s).
     mesh: Mesh,
-    face_labels: Vec<u8>,
     /// For the per-placement scenes with a table.
     decomposition: Decomposition,
     label: LabelParams,
@@ -986,7 +1037,6 @@ fn build_sims(dir: &Path, objects: &BTreeSet<String>) -> Result<BTreeMap<String,
                     scene,
                     lookup,
                     mesh,
-                    face_labels: face_labels.clone(),
                     decomposition: d,
                     label: manifest.grasp_label.clone(),
                     gripper: manifest.gripper.clone(),
@@ -1355,6 +1405,10 @@ pub fn benchmark(opts: &BenchOptions) -> Result<BenchReport> {
         Some(d) => load_scorer(d)?,
         None => quality_scoring(),
     };
+    let mismatch = scoring.detect_mismatch_note(&opts.detect, "the manifest");
+    if let Some(note) = &mismatch {
+        eprintln!("{note}");
+    }
     let (instructions, n_mode, n_best) = read_instructions(opts, seed)?;
     if instructions.is_empty() {
         bail!(
@@ -1377,7 +1431,7 @@ pub fn benchmark(opts: &BenchOptions) -> Result<BenchReport> {
     let mesh_scenes: BTreeMap<&String, GraspScene<'_>> = sims
         .iter()
         .map(|(id, sim)| {
-            GraspScene::new(&sim.mesh, &sim.face_labels)
+            GraspScene::new(&sim.mesh, sim.lookup.face_labels())
                 .map(|g| (id, g))
                 .with_context(|| format!("{id}: mesh collision scene"))
         })
@@ -1489,6 +1543,7 @@ pub fn benchmark(opts: &BenchOptions) -> Result<BenchReport> {
         ),
         Observation::Full => {}
     }
+    notes.extend(mismatch.map(|n| n.trim_start_matches("note: ").to_owned()));
     Ok(BenchReport {
         dataset_fingerprint: fingerprint,
         split_mode: match opts.split_mode {
@@ -1581,6 +1636,24 @@ pub fn write_json(r: &BenchReport, path: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_scorer_is_flagged_only_when_its_detector_settings_differ_from_those_in_use() {
+        let default = DetectParams::default();
+        let occluded = DetectParams {
+            occluded_depth_m: 0.02,
+            ..DetectParams::default()
+        };
+        // Dataset-examples scorers and the analytic score carry no settings.
+        assert_eq!(detect_mismatch_note("s", None, &occluded, "x"), None);
+        assert_eq!(
+            detect_mismatch_note("s", Some(&default), &default, "x"),
+            None
+        );
+        let note = detect_mismatch_note("s", Some(&default), &occluded, "--detect").unwrap();
+        assert!(note.contains("than --detect's"), "{note}");
+        assert_eq!(quality_scoring().detect_mismatch_note(&occluded, "x"), None);
+    }
 
     #[test]
     fn a_region_under_32_points_falls_back_to_the_most_probable_twentieth() {

@@ -435,6 +435,11 @@ enum Command {
         /// the split's views, tried in MuJoCo on each view's table).
         #[arg(long, default_value = "dataset")]
         examples: String,
+        /// With --examples detected: sample with this manifest's [grasp_detect] (the one
+        /// the scorer was trained under, e.g. manifests/grounding-occluded.toml) instead of
+        /// the build's.
+        #[arg(long, value_name = "MANIFEST")]
+        detect: Option<PathBuf>,
         /// Also write the metrics as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -480,9 +485,14 @@ enum Command {
         /// away from the cloud's centroid.
         #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
         viewpoint: Option<[f64; 3]>,
+        /// Sample with this manifest's [grasp_detect] (the one the scorer was trained
+        /// under, e.g. manifests/grounding-occluded.toml) instead of the build's (a clouds
+        /// row) or the defaults (a PLY / NPY file).
+        #[arg(long, value_name = "MANIFEST")]
+        detect: Option<PathBuf>,
         /// closing_region (GPD-style, works on one partial view) or antipodal (the far
-        /// contact must be observed: merged or full clouds); default: the build manifest's
-        /// grasp_detect.sampler (closing_region).
+        /// contact must be observed: merged or full clouds); default: the [grasp_detect]
+        /// sampler in use (closing_region).
         #[arg(long)]
         sampler: Option<String>,
         #[arg(long, default_value_t = 2026)]
@@ -1080,10 +1090,31 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             split_mode,
             split,
             examples,
+            detect,
             json,
         } => {
-            let examples = examples.parse().map_err(|e: String| anyhow::anyhow!(e))?;
-            let m = langshape::scorer::eval(&dir, &model, split_mode.parse()?, &split, examples)?;
+            let examples: langshape_grasp_score::ExampleSource =
+                examples.parse().map_err(|e: String| anyhow::anyhow!(e))?;
+            if detect.is_some() && examples != langshape_grasp_score::ExampleSource::Detected {
+                anyhow::bail!(
+                    "--detect sets how detected examples are sampled; add --examples detected"
+                );
+            }
+            let detect = detect
+                .map(|p| {
+                    Manifest::load(&p)
+                        .map(|m| m.grasp_detect)
+                        .with_context(|| format!("--detect {}", p.display()))
+                })
+                .transpose()?;
+            let m = langshape::scorer::eval(
+                &dir,
+                &model,
+                split_mode.parse()?,
+                &split,
+                examples,
+                detect.as_ref(),
+            )?;
             langshape::outln!("{split} split: {}", langshape::scorer::format_metrics(&m));
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&m)? + "\n")
@@ -1100,6 +1131,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             scorer,
             preview,
             seed,
+            detect,
             sampler,
             viewpoint,
             json,
@@ -1113,6 +1145,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                 scorer,
                 preview: preview.clone(),
                 seed,
+                detect_manifest: detect,
                 sampler: sampler
                     .map(|s| s.parse().map_err(anyhow::Error::msg))
                     .transpose()?,

@@ -411,10 +411,7 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
         // Parsed, so a setting added since (at its default) is no difference.
         if p.examples == ExampleSource::Detected
             && let Some(then) = meta.training.get("detect").filter(|v| !v.is_null())
-            && serde_json::from_value::<langshape_grasp_detect::DetectParams>(then.clone())
-                .ok()
-                .as_ref()
-                != Some(&opts.detect)
+            && recorded_detect(&meta).as_ref() != Some(&opts.detect)
         {
             bail!(
                 "{}: the checkpoint's examples were detected with other [grasp_detect] settings ({then}); use another --out",
@@ -644,13 +641,27 @@ pub fn train(opts: &TrainScorerOptions) -> Result<TrainScorerReport> {
     })
 }
 
-/// `langshape eval-scorer`: the metrics of a checkpoint on one split of a build.
+/// The `[grasp_detect]` settings a detected-examples checkpoint was trained with (parsed,
+/// so a setting added since reads as its default); `None` for a dataset-examples one, or
+/// one saved before they were recorded.
+pub fn recorded_detect(
+    meta: &langshape_grasp_score::CheckpointMeta,
+) -> Option<langshape_grasp_detect::DetectParams> {
+    meta.training
+        .get("detect")
+        .filter(|v| !v.is_null())
+        .and_then(|v| serde_json::from_value(v.clone()).ok())
+}
+
+/// `langshape eval-scorer`: the metrics of a checkpoint on one split of a build. `detect`:
+/// the `[grasp_detect]` of detected examples (default: the build's).
 pub fn eval(
     dir: &Path,
     model_dir: &Path,
     split_mode: SplitMode,
     split: &str,
     examples: ExampleSource,
+    detect: Option<&langshape_grasp_detect::DetectParams>,
 ) -> Result<ScoreMetrics> {
     let scorer = load_scorer(model_dir)?;
     let fingerprint = dataset_fingerprint(dir)?;
@@ -661,6 +672,26 @@ pub fn eval(
             "note: the scorer was trained on another dataset ({})",
             meta.dataset_fingerprint
         );
+    }
+    let detect_in_use = detect
+        .cloned()
+        .unwrap_or_else(|| crate::grasp_bench::build_detect_params(dir));
+    if examples == ExampleSource::Detected {
+        let source = if detect.is_some() {
+            "--detect"
+        } else {
+            "the build"
+        };
+        let trained = scorer.meta().and_then(recorded_detect);
+        let name = format!("the scorer in {}", model_dir.display());
+        if let Some(note) = crate::grasp_bench::detect_mismatch_note(
+            &name,
+            trained.as_ref(),
+            &detect_in_use,
+            source,
+        ) {
+            eprintln!("{note}");
+        }
     }
     let data = match examples {
         ExampleSource::Dataset => load_scorer_examples(
@@ -675,7 +706,7 @@ pub fn eval(
             dir,
             split_mode,
             split,
-            &crate::grasp_bench::build_detect_params(dir),
+            &detect_in_use,
             scorer.gripper(),
             scorer.config().num_points,
             scorer.config().seed,

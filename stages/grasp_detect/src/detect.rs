@@ -103,6 +103,7 @@ pub struct Detection {
 /// every region and every configuration).
 pub struct CloudScene<'c> {
     pub(crate) points: &'c [[f32; 3]],
+    pub(crate) tree: Tree,
     pub(crate) normals: Vec<Vector3<f64>>,
     pub(crate) centroid: Point3<f64>,
     /// The sensor of every point (one for a single view, none for a full cloud).
@@ -225,6 +226,7 @@ impl<'c> CloudScene<'c> {
         );
         Ok(Self {
             points,
+            tree,
             normals,
             centroid,
             shadow: std::sync::OnceLock::new(),
@@ -377,14 +379,12 @@ impl<'c> CloudScene<'c> {
         true
     }
 
-    /// The single view's [`ViewShadow`] (none for merged or full clouds, or a cloud whose
-    /// k-d tree cannot be built: then the check is skipped, as for a merged cloud).
+    /// The single view's [`ViewShadow`] (none for merged or full clouds).
     fn view_shadow(&self) -> Option<&ViewShadow> {
         self.shadow
             .get_or_init(|| match &self.viewpoints {
                 Viewpoints::One(eye) => {
-                    let tree = build_tree(self.points).ok()?;
-                    ViewShadow::new(self.points, &tree, *eye, self.centroid)
+                    ViewShadow::new(self.points, &self.tree, *eye, self.centroid)
                 }
                 _ => None,
             })

@@ -43,6 +43,11 @@ impl PartLookup {
         })
     }
 
+    /// The part label of every mesh face, in face order.
+    pub fn face_labels(&self) -> &[u8] {
+        &self.face_labels
+    }
+
     /// The part label of the triangle nearest to `p_m` (object frame).
     pub fn label_at(&self, p_m: [f64; 3]) -> u8 {
         let p = Vector::new(p_m[0] as f32, p_m[1] as f32, p_m[2] as f32);
