@@ -224,15 +224,24 @@ fn build_gripper(dir: Option<&Path>) -> GripperConfig {
         .map_or_else(GripperConfig::default, |m| m.gripper)
 }
 
-/// The `[grasp_detect]` a build was made with (defaults without one, or outside a build).
-fn detect_params(dir: Option<&Path>) -> DetectParams {
-    dir.and_then(|d| read_manifest_copy(&BuildDir::new(d)).ok())
-        .map_or_else(DetectParams::default, |m| m.grasp_detect)
-}
-
-/// The `[grasp_detect]` a build was made with (defaults without one).
-pub fn build_detect_params(dir: &Path) -> DetectParams {
-    detect_params(Some(dir))
+/// The `[grasp_detect]` to sample with, and where it came from (for
+/// [`detect_mismatch_note`]): `--detect MANIFEST`'s, else the build's recorded one, else
+/// (outside a build, or a build without one) the defaults.
+pub fn detect_in_use(
+    detect_manifest: Option<&Path>,
+    build: Option<&Path>,
+) -> Result<(DetectParams, &'static str)> {
+    if let Some(path) = detect_manifest {
+        let m = crate::manifest::Manifest::load(path)
+            .with_context(|| format!("--detect {}", path.display()))?;
+        return Ok((m.grasp_detect, "--detect"));
+    }
+    Ok(
+        match build.and_then(|d| read_manifest_copy(&BuildDir::new(d)).ok()) {
+            Some(m) => (m.grasp_detect, "the build"),
+            None => (DetectParams::default(), "the defaults"),
+        },
+    )
 }
 
 /// A view's sensor position in the object (cloud) frame and its `world_from_object`.
@@ -435,14 +444,7 @@ pub fn grasp(req: &GraspRequest) -> Result<GraspReport> {
         (external_record(&req.cloud)?, None)
     };
     let gripper = build_gripper(build_dir.as_deref());
-    let mut params = match &req.detect_manifest {
-        Some(path) => {
-            crate::manifest::Manifest::load(path)
-                .with_context(|| format!("--detect {}", path.display()))?
-                .grasp_detect
-        }
-        None => detect_params(build_dir.as_deref()),
-    };
+    let (mut params, source) = detect_in_use(req.detect_manifest.as_deref(), build_dir.as_deref())?;
     if let Some(s) = req.sampler {
         params.sampler = s;
     }
@@ -497,11 +499,6 @@ pub fn grasp(req: &GraspRequest) -> Result<GraspReport> {
         &mut rng,
     )?;
     let scoring = req.scorer.as_deref().map(load_scorer).transpose()?;
-    let source = match (&req.detect_manifest, &build_dir) {
-        (Some(_), _) => "--detect",
-        (None, Some(_)) => "the build",
-        (None, None) => "the defaults",
-    };
     if let Some(note) = scoring
         .as_ref()
         .and_then(|s| s.detect_mismatch_note(&params, source))

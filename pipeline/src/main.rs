@@ -1100,20 +1100,13 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
                     "--detect sets how detected examples are sampled; add --examples detected"
                 );
             }
-            let detect = detect
-                .map(|p| {
-                    Manifest::load(&p)
-                        .map(|m| m.grasp_detect)
-                        .with_context(|| format!("--detect {}", p.display()))
-                })
-                .transpose()?;
             let m = langshape::scorer::eval(
                 &dir,
                 &model,
                 split_mode.parse()?,
                 &split,
                 examples,
-                detect.as_ref(),
+                detect.as_deref(),
             )?;
             langshape::outln!("{split} split: {}", langshape::scorer::format_metrics(&m));
             if let Some(path) = json {

@@ -653,15 +653,16 @@ pub fn recorded_detect(
         .and_then(|v| serde_json::from_value(v.clone()).ok())
 }
 
-/// `langshape eval-scorer`: the metrics of a checkpoint on one split of a build. `detect`:
-/// the `[grasp_detect]` of detected examples (default: the build's).
+/// `langshape eval-scorer`: the metrics of a checkpoint on one split of a build.
+/// `detect_manifest`: the manifest whose `[grasp_detect]` samples detected examples
+/// (default: the build's).
 pub fn eval(
     dir: &Path,
     model_dir: &Path,
     split_mode: SplitMode,
     split: &str,
     examples: ExampleSource,
-    detect: Option<&langshape_grasp_detect::DetectParams>,
+    detect_manifest: Option<&Path>,
 ) -> Result<ScoreMetrics> {
     let scorer = load_scorer(model_dir)?;
     let fingerprint = dataset_fingerprint(dir)?;
@@ -673,26 +674,6 @@ pub fn eval(
             meta.dataset_fingerprint
         );
     }
-    let detect_in_use = detect
-        .cloned()
-        .unwrap_or_else(|| crate::grasp_bench::build_detect_params(dir));
-    if examples == ExampleSource::Detected {
-        let source = if detect.is_some() {
-            "--detect"
-        } else {
-            "the build"
-        };
-        let trained = scorer.meta().and_then(recorded_detect);
-        let name = format!("the scorer in {}", model_dir.display());
-        if let Some(note) = crate::grasp_bench::detect_mismatch_note(
-            &name,
-            trained.as_ref(),
-            &detect_in_use,
-            source,
-        ) {
-            eprintln!("{note}");
-        }
-    }
     let data = match examples {
         ExampleSource::Dataset => load_scorer_examples(
             dir,
@@ -702,15 +683,26 @@ pub fn eval(
             scorer.config().num_points,
             scorer.config().seed,
         )?,
-        ExampleSource::Detected => crate::grasp_bench::detected_scorer_examples(
-            dir,
-            split_mode,
-            split,
-            &detect_in_use,
-            scorer.gripper(),
-            scorer.config().num_points,
-            scorer.config().seed,
-        )?,
+        ExampleSource::Detected => {
+            // Only detected examples read [grasp_detect]: the dataset's need no manifest.
+            let (detect, source) = crate::grasp_bench::detect_in_use(detect_manifest, Some(dir))?;
+            let name = format!("the scorer in {}", model_dir.display());
+            let trained = scorer.meta().and_then(recorded_detect);
+            if let Some(note) =
+                crate::grasp_bench::detect_mismatch_note(&name, trained.as_ref(), &detect, source)
+            {
+                eprintln!("{note}");
+            }
+            crate::grasp_bench::detected_scorer_examples(
+                dir,
+                split_mode,
+                split,
+                &detect,
+                scorer.gripper(),
+                scorer.config().num_points,
+                scorer.config().seed,
+            )?
+        }
     };
     if data.examples.is_empty() {
         bail!(
