@@ -6,7 +6,9 @@ and, for a learned region, its precision on the instructed part (`region_on_part
 region_points`, per instruction and pooled) and how many instructions it put wholly on
 another part (precision under 0.2). Reports with `mesh_check` (2026-12-22 on) add, per
 configuration, how many initial penetrations had the open hand meet the object's true mesh
-(geometry the view did not show) rather than only its convex decomposition.
+(geometry the view did not show) rather than only its convex decomposition. Last, for
+part grounding, which parts most often had no candidate on them (flat parts lying on the
+table, parts narrower or wider than the jaw can take in that placement).
 
 Usage: python3 scripts/table4_breakdown.py REPORT.json [REPORT.json ...]
 Standard library only, so any Python 3.8+ runs it.
@@ -15,6 +17,14 @@ Standard library only, so any Python 3.8+ runs it.
 import json
 import sys
 from collections import Counter
+
+# ShapeNet-part's 16 categories by ShapeNetCore synset (the first half of an object id).
+CATEGORIES = {
+    "02691156": "airplane", "02773838": "bag", "02954340": "cap", "02958343": "car",
+    "03001627": "chair", "03261776": "earphone", "03467517": "guitar", "03624134": "knife",
+    "03636649": "lamp", "03642806": "laptop", "03790512": "motorbike", "03797390": "mug",
+    "03948459": "pistol", "04099429": "rocket", "04225987": "skateboard", "04379243": "table",
+}
 
 
 def describe(row):
@@ -84,6 +94,32 @@ def breakdown(path):
               f"{pooled:.3f} pooled; {wrong} under 0.2 (grounded on another part)")
     else:
         print(f"  region: none of {len(seen)} instructions has one")
+    no_candidate_by_part(report)
+
+
+def no_candidate_by_part(report, shown=8):
+    """The parts whose instructions most often found no candidate under part grounding."""
+    part_rows = [i for i, row in enumerate(report["rows"])
+                 if row["area"] == "part_grounding" and not row["one_best_part"]]
+    if not part_rows:
+        return
+    first = part_rows[0]
+    total, empty = Counter(), Counter()
+    for ins in report["instructions"]:
+        synset = ins["object_id"].split("/")[0]
+        key = f"{CATEGORIES.get(synset, synset)} {ins['part_name']}"
+        for o in ins["outcomes"]:
+            if o["row"] == first:
+                total[key] += 1
+                empty[key] += o["candidates"] == 0
+    ranked = sorted((k for k in total if empty[k]),
+                    key=lambda k: (-empty[k] / total[k], -total[k], k))
+    if not ranked:
+        print("  no candidate, by part: every instruction had one")
+        return
+    listed = ", ".join(f"{k} {empty[k]}/{total[k]}" for k in ranked[:shown])
+    more = f" (and {len(ranked) - shown} more parts)" if len(ranked) > shown else ""
+    print(f"  no candidate, by part ({describe(report['rows'][first])}): {listed}{more}")
 
 
 def main():
