@@ -8,7 +8,8 @@ another part (precision under 0.2). Reports with `mesh_check` (2026-12-22 on) ad
 configuration, how many initial penetrations had the open hand meet the object's true mesh
 (geometry the view did not show) rather than only its convex decomposition. Last, for
 part grounding, which parts most often had no candidate on them (flat parts lying on the
-table, parts narrower or wider than the jaw can take in that placement).
+table, parts narrower or wider than the jaw can take in that placement), named by the
+report's `category` (a report from before that field names the object's synset).
 
 Usage: python3 scripts/table4_breakdown.py REPORT.json [REPORT.json ...]
 Standard library only, so any Python 3.8+ runs it.
@@ -17,14 +18,6 @@ Standard library only, so any Python 3.8+ runs it.
 import json
 import sys
 from collections import Counter
-
-# ShapeNet-part's 16 categories by ShapeNetCore synset (the first half of an object id).
-CATEGORIES = {
-    "02691156": "airplane", "02773838": "bag", "02954340": "cap", "02958343": "car",
-    "03001627": "chair", "03261776": "earphone", "03467517": "guitar", "03624134": "knife",
-    "03636649": "lamp", "03642806": "laptop", "03790512": "motorbike", "03797390": "mug",
-    "03948459": "pistol", "04099429": "rocket", "04225987": "skateboard", "04379243": "table",
-}
 
 
 def describe(row):
@@ -106,8 +99,9 @@ def no_candidate_by_part(report, shown=8):
     first = part_rows[0]
     total, empty = Counter(), Counter()
     for ins in report["instructions"]:
-        synset = ins["object_id"].split("/")[0]
-        key = f"{CATEGORIES.get(synset, synset)} {ins['part_name']}"
+        # Reports from before 2026-12-22's `category` field name the object's synset instead.
+        category = ins.get("category") or ins["object_id"].split("/")[0]
+        key = f"{category} {ins['part_name']}"
         for o in ins["outcomes"]:
             if o["row"] == first:
                 total[key] += 1

@@ -160,6 +160,12 @@ fn benchmark_prints_table_iv_with_counts_that_add_up_and_is_deterministic() {
     for i in instructions.iter().filter(|i| i["mode"] == "one_best_part") {
         assert_eq!(i["part_name"], "handle", "{i}");
     }
+    // Each instruction names its category, the one of its object's synset.
+    for i in instructions {
+        let synset = i["object_id"].as_str().unwrap().split('/').next().unwrap();
+        let expected = if synset == "03624134" { "knife" } else { "mug" };
+        assert_eq!(i["category"], expected, "{i}");
+    }
     // The default sampler is the closing-region one, and a view's trials stand on its table.
     assert_eq!(r["detect"]["sampler"], "closing_region");
     assert!(stdout.contains("the view's table plane"), "{stdout}");

@@ -844,6 +844,9 @@ pub struct ConfigOutcome {
 #[derive(Debug, Clone, Serialize)]
 pub struct InstructionReport {
     pub object_id: String,
+    /// The category's manifest name (`mug`, the language row's), so a reader of the JSON
+    /// needs no synset table.
+    pub category: String,
     pub part_label: u8,
     pub part_name: String,
     pub sentence_id: String,
@@ -879,6 +882,7 @@ pub struct BenchReport {
 #[derive(Debug, Clone)]
 struct Instruction {
     object_id: String,
+    category: String,
     part_label: u8,
     part_name: String,
     sentence_id: String,
@@ -921,6 +925,7 @@ fn read_instructions(opts: &BenchOptions, seed: u64) -> Result<(Vec<Instruction>
                 order,
                 Instruction {
                     object_id: r.object_id,
+                    category: r.category,
                     part_label: r.part_label,
                     part_name: r.part_name,
                     sentence_id: r.sentence_id,
@@ -1260,6 +1265,7 @@ fn run_instruction(
     outcomes.sort_by_key(|o| o.row);
     Ok(InstructionReport {
         object_id: ins.object_id.clone(),
+        category: ins.category.clone(),
         part_label: ins.part_label,
         part_name: ins.part_name.clone(),
         sentence_id: ins.sentence_id.clone(),
