@@ -1,40 +1,67 @@
 #!/usr/bin/env bash
-# Issue 11's simulation benchmark (not run in CI), after scripts/grounding_benchmark.sh (its
-# build and LangPartGPD models): trains the PointNetGPD-style scorer on the part-wise and
-# object-wise train splits with the manifest's [grasp_score], then runs Table IV on each
-# test split twice: with the learned grounding model and scorer, and with the ORACLE region
-# and the analytic quality score (the upper bound of the detection and execution side).
-# Partial views, the closing-region sampler, trials on the view's table. About 22 minutes on
-# a 2-core CPU (2026-12-21; an estimate from that day's train-scorer and benchmark runs).
-# Tables land in bench-results/grasp-table4-{learned,oracle}-SPLIT.txt, every instruction's
-# outcome in build/NAME-models/grasp-table4-{learned,oracle}-SPLIT.json.
-# A scorer folder with a finished checkpoint resumes and trains nothing: move it aside to
-# retrain (the benchmark reads its best/ epoch).
+# Table IV, the paper's simulation benchmark (not run in CI), with the best measured
+# configuration, per split mode: the LangPartGPD grounding model (batch norm, EPOCHS epochs,
+# 24 by default) and its Table I, the PointNetGPD-style scorer trained on the detector's own
+# candidates, and Table IV with both; then Table IV with the ORACLE region and the analytic
+# quality score (the upper bound of the detection and execution side). Everything comes from
+# MANIFEST (default manifests/grounding.toml), whose build it reads (build/NAME; make it with
+# `langshape build MANIFEST --out build/NAME`, about 3 minutes).
 #
-# Usage: bash scripts/grasp_benchmark.sh [MANIFEST]
+# On a 2-core CPU a split takes 50-70 minutes of grounding training (24 epochs of 130-185 s
+# with the machine to itself), about 28 of scorer training and 4 per benchmark. Every step
+# resumes: a killed run goes on from its last finished epoch, and a finished model trains
+# nothing. The learning rate is constant, so EPOCHS=N gives the first N epochs of the
+# 24-epoch run.
+# Tables land in docs/results/grounding-table1-eN-SPLIT.{txt,json},
+# docs/results/grasp-table4-learned-eN-SPLIT.txt (and -breakdown.txt: failure reasons, region
+# precision) and docs/results/grasp-table4-oracle-SPLIT.txt; every instruction's outcome in
+# build/NAME-models/*.json.
+#
+# Usage: [EPOCHS=N] bash scripts/grasp_benchmark.sh [MANIFEST [SPLIT...]]
+#        (default splits: part_wise object_wise)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 manifest=${1:-manifests/grounding.toml}
+shift || true
+splits=("$@")
+if [ ${#splits[@]} -eq 0 ]; then splits=(part_wise object_wise); fi
 name=$(sed -n 's/^name = "\(.*\)"/\1/p' "$manifest" | head -1)
 data=build/$name
 models=build/$name-models
+epochs=${EPOCHS:-24}
 bin=${LANGSHAPE_BIN:-target/release/langshape}
 
 if [ -z "${LANGSHAPE_BIN:-}" ]; then
   bash scripts/setup.sh
   cargo build --release -p langshape
 fi
-mkdir -p bench-results
-for split in part_wise object_wise; do
-  if [ ! -d "$models/langpartgpd-$split" ]; then
-    echo "no $models/langpartgpd-$split: run scripts/grounding_benchmark.sh first" >&2
-    exit 1
-  fi
-  "$bin" train-scorer "$manifest" --data "$data" --split-mode "$split" \
-    --out "$models/scorer-$split" 2>&1 | tr '\r' '\n' | grep -v ' examples$' | tee "$models/scorer-$split.log"
+if [ ! -d "$data" ]; then
+  echo "no $data: run \`$bin build $manifest --out $data\` first" >&2
+  exit 1
+fi
+mkdir -p "$models" docs/results
+for split in "${splits[@]}"; do
+  grounding=$models/langpartgpd-$split
+  scorer=$models/scorer-$split
+  tag=e$epochs-$split
+  t0=$(date +%s)
+  "$bin" train-grounding "$manifest" --data "$data" --method langpartgpd --split-mode "$split" \
+    --epochs "$epochs" --out "$grounding" 2>&1 | tr '\r' '\n' | grep -v ' examples ' \
+    | tee -a "$grounding.log"
+  echo "grounding $split: $(( $(date +%s) - t0 )) s" | tee -a "$models/times.txt"
+  "$bin" eval "$data" --model "$grounding" --table I --paper \
+    --json "docs/results/grounding-table1-$tag.json" | tee "docs/results/grounding-table1-$tag.txt"
+  t0=$(date +%s)
+  "$bin" train-scorer "$manifest" --data "$data" --split-mode "$split" --out "$scorer" 2>&1 \
+    | tr '\r' '\n' | grep -v ' examples$' | tee -a "$scorer.log"
+  echo "scorer $split: $(( $(date +%s) - t0 )) s" | tee -a "$models/times.txt"
+  t0=$(date +%s)
   "$bin" benchmark-grasping "$manifest" --data "$data" --split-mode "$split" \
-    --grounding "$models/langpartgpd-$split/best" --scorer "$models/scorer-$split" \
-    --json "$models/grasp-table4-learned-$split.json" | tee "bench-results/grasp-table4-learned-$split.txt"
+    --grounding "$grounding/best" --scorer "$scorer" \
+    --json "$models/grasp-table4-learned-$tag.json" | tee "docs/results/grasp-table4-learned-$tag.txt"
+  echo "benchmark $split: $(( $(date +%s) - t0 )) s" | tee -a "$models/times.txt"
+  .tools/venv/bin/python scripts/table4_breakdown.py "$models/grasp-table4-learned-$tag.json" \
+    | tee "docs/results/grasp-table4-learned-$tag-breakdown.txt"
   "$bin" benchmark-grasping "$manifest" --data "$data" --split-mode "$split" \
-    --json "$models/grasp-table4-oracle-$split.json" | tee "bench-results/grasp-table4-oracle-$split.txt"
+    --json "$models/grasp-table4-oracle-$split.json" | tee "docs/results/grasp-table4-oracle-$split.txt"
 done

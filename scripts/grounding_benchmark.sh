@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
-# Issue 10's grounding benchmark (not run in CI): builds manifests/grounding.toml, trains
-# Zero-grounding, Scratch-grounding and LangPartGPD on its part-wise and object-wise splits with
-# the manifest's [grounding] settings, and prints the paper's Table I beside ours. About 90
-# minutes on a 2-core CPU (10 epochs of 600 examples per trained model). Figures land in
-# bench-results/grounding-table1.{json,txt}; the training logs and wall times in
+# Table I, the paper's grounding benchmark (not run in CI): builds manifests/grounding.toml,
+# trains Zero-grounding, Scratch-grounding and LangPartGPD on its part-wise and object-wise
+# splits with the manifest's [grounding] settings (24 epochs of 600 examples), and prints the
+# paper's Table I beside ours. About 5 hours on a 2-core CPU (a LangPartGPD or
+# Scratch-grounding model 50-70 minutes, a Zero-grounding one a few). A trained model
+# resumes (and a finished one trains nothing), so scripts/grasp_benchmark.sh reuses its
+# LangPartGPD models. Figures land in
+# docs/results/grounding-table1.{json,txt}; the training logs and wall times in
 # build/grounding-models/.
 #
 # Usage: bash scripts/grounding_benchmark.sh [MANIFEST]
@@ -19,7 +22,7 @@ if [ -z "${LANGSHAPE_BIN:-}" ]; then
   bash scripts/setup.sh
   cargo build --release -p langshape
 fi
-mkdir -p "$models" bench-results
+mkdir -p "$models" docs/results
 start=$(date +%s)
 "$bin" build "$manifest" --out "$data" --quiet
 echo "build: $(( $(date +%s) - start )) s" | tee "$models/times.txt"
@@ -37,7 +40,7 @@ for split in part_wise object_wise; do
     args+=(--model "$out")
   done
 done
-"$bin" eval "$data" "${args[@]}" --table I --paper --json bench-results/grounding-table1.json \
-  | tee bench-results/grounding-table1.txt
+"$bin" eval "$data" "${args[@]}" --table I --paper --json docs/results/grounding-table1.json \
+  | tee docs/results/grounding-table1.txt
 echo "total: $(( $(date +%s) - start )) s" | tee -a "$models/times.txt"
-cp "$models/times.txt" bench-results/grounding-times.txt
+cp "$models/times.txt" docs/results/grounding-times.txt

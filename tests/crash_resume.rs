@@ -142,10 +142,11 @@ fn check_tree(out: &Path) -> usize {
                 "{rel} is visible in an uncommitted source tree"
             );
         } else if rel == "README.md" {
-            // The dataset card is committed whole: its title first, its manifest block last.
+            // The dataset card is committed whole: its Hub front matter first, its manifest
+            // block last.
             let text = String::from_utf8(bytes).unwrap();
             assert!(
-                text.starts_with("# ") && text.ends_with("```\n"),
+                text.starts_with("---\npretty_name: ") && text.ends_with("```\n"),
                 "README.md is visible under its final name but partial"
             );
         } else if rel.starts_with("_state/lock") {
@@ -247,7 +248,7 @@ fn build_killed_twelve_times_at_random_moments_resumes_to_the_same_bytes_redoing
     let total_markers = markers(&reference);
     assert_eq!(
         total_markers,
-        4 * langshape::steps::all().len(),
+        4 * langshape_dataset::steps::all().len(),
         "every stage commits every shard"
     );
 

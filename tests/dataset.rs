@@ -14,7 +14,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use langshape::writer::{read_parquet, read_parquet_metadata, write_parquet};
+use langshape_engine::writer::{read_parquet, read_parquet_metadata, write_parquet};
 
 fn stdout(o: &Output) -> String {
     format!(
@@ -147,7 +147,7 @@ fn splits_card_and_validate_on_one_small_build() {
 
     // The card lists every column of every public schema and is the same bytes on re-finalize.
     let card = std::fs::read_to_string(out.join("README.md")).unwrap();
-    for (table, schema) in langshape::validate::public_schemas() {
+    for (table, schema) in langshape_dataset::validate::public_schemas() {
         assert!(card.contains(&format!("### `{table}`")), "{table}");
         for f in schema.fields() {
             assert!(
@@ -162,9 +162,26 @@ fn splits_card_and_validate_on_one_small_build() {
         "pandas",
         "DuckDB",
         "polars",
-        "load_dataset(\"parquet\"",
+        "load_dataset(\".\", \"language\"",
+        "mlcroissant",
     ] {
         assert!(card.contains(reader), "{reader}");
+    }
+    // The Hub's front matter names one config per table; croissant.json one record set.
+    assert!(card.starts_with("---\npretty_name: "), "{card}");
+    let croissant: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("croissant.json")).unwrap())
+            .unwrap();
+    let record_sets = croissant["recordSet"].as_array().unwrap();
+    for (table, _) in langshape_dataset::validate::public_schemas() {
+        assert!(
+            card.contains(&format!("- config_name: {table}\n")),
+            "{table} config"
+        );
+        assert!(
+            record_sets.iter().any(|r| r["name"] == table),
+            "{table} record set"
+        );
     }
     assert!(card.contains("| mug | 1 |"), "per-category counts");
     assert!(card.contains("success ratio"));

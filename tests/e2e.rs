@@ -88,7 +88,7 @@ fn build_writes_13_observations_per_object_with_labels_in_range() {
         let bytes = std::fs::read(out.join(shard["path"].as_str().unwrap())).unwrap();
         assert_eq!(
             shard["sha256"].as_str().unwrap(),
-            langshape::writer::sha256_hex(&bytes)
+            langshape_engine::writer::sha256_hex(&bytes)
         );
     }
     // Label transfer quality is recorded, and high, on procedural objects.
@@ -480,7 +480,7 @@ fn manifest_typo_is_rejected_before_any_work_naming_the_key() {
 /// The shards read back by pyarrow (a real consumer), when the project's venv is set up.
 #[test]
 fn pyarrow_reads_the_shards() {
-    let py = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.tools/venv/bin/python");
+    let py = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.tools/venv/bin/python");
     if !py.exists() {
         eprintln!("skipped: run scripts/setup.sh to install pyarrow into .tools/venv");
         return;
@@ -495,7 +495,7 @@ fn pyarrow_reads_the_shards() {
         out.to_str().unwrap(),
         "--quiet",
     ]);
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/read_back.py");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/read_back.py");
     let r = Command::new(&py)
         .arg(&script)
         .arg(&out)
@@ -646,7 +646,7 @@ fn normal_variant_of_the_annotations_builds_the_same_objects() {
 fn language_rows(root: &Path) -> Vec<langshape_schema::language::LanguageRecord> {
     let mut rows = Vec::new();
     for p in table_files(root, "language") {
-        rows.extend(langshape::steps::language::read_language(&p).unwrap());
+        rows.extend(langshape_dataset::steps::language::read_language(&p).unwrap());
     }
     rows
 }
@@ -1093,7 +1093,7 @@ fn robotiq_2f85_mjcf() -> PathBuf {
     if let Some(p) = std::env::var_os("LANGSHAPE_ROBOTIQ_2F85_MJCF") {
         return p.into();
     }
-    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.tools/venv/bin/python");
+    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.tools/venv/bin/python");
     let out = std::process::Command::new(&python)
         .args([
             "-c",

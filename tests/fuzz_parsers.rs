@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use langshape::manifest::Manifest;
+use langshape_dataset::manifest::Manifest;
 use langshape_schema::category_by_name;
 use langshape_source::ReadOptions;
 use langshape_source::obj::parse_obj;

@@ -1,6 +1,8 @@
 """Reads a finished langshape build with every reader the dataset card promises (pyarrow,
 pandas, DuckDB, polars, Hugging Face datasets), checks that each sees the row counts
-dataset.json records, runs the card's own loading snippets, and runs examples/load_split.py.
+dataset.json records, loads every table by name through the card's Hub front matter
+(`load_dataset(DIR, config)`), validates croissant.json with mlcroissant and reads two of its
+record sets, runs the card's own loading snippets, and runs examples/load_split.py.
 
 usage: readers.py BUILD_DIR
 """
@@ -22,6 +24,8 @@ os.environ["HF_DATASETS_CACHE"] = _cache
 os.environ["HF_HOME"] = _cache
 
 import duckdb  # noqa: E402
+import mlcroissant  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import polars as pl  # noqa: E402
@@ -57,6 +61,31 @@ def main() -> int:
         assert not bad, f"{name}: dataset.json says {expected} rows, readers saw {bad}"
         print(f"{name:<13} {expected:>6} rows: {', '.join(sorted(counts))} agree")
 
+    # The Hub's view of the folder: one config per table, from the card's front matter, and
+    # row groups small enough for its dataset viewer (it refuses ones of hundreds of MB).
+    card = (root / "README.md").read_text()
+    assert card.startswith("---\n"), "the card has no Hugging Face front matter"
+    configs = re.findall(r"^- config_name: (\S+)$", card.split("\n---\n", 1)[0], flags=re.M)
+    assert sorted(configs) == sorted(tables), (configs, sorted(tables))
+    for name in configs:
+        rows = len(load_dataset(str(root), name, split="train"))
+        assert rows == tables[name]["rows"], (name, rows, tables[name]["rows"])
+        biggest = max(pq.ParquetFile(root / s["path"]).metadata.row_group(i).total_byte_size
+                      for s in tables[name]["shards"]
+                      for i in range(pq.ParquetFile(root / s["path"]).metadata.num_row_groups))
+        assert biggest < 64 << 20, f"{name}: a row group of {biggest} bytes uncompressed"
+    print(f"hub: load_dataset(DIR, config) loads all {len(configs)} tables")
+
+    # MLCommons Croissant: croissant.json validates (constructing the Dataset checks it) and
+    # its record sets read the same rows, nested fields included.
+    croissant = mlcroissant.Dataset(jsonld=str(root / "croissant.json"))
+    for name in ["splits", "objects"]:
+        records = list(croissant.records(name))
+        assert len(records) == tables[name]["rows"], (name, len(records))
+    parts = records[0]["objects/parts"]
+    assert parts and "objects/parts/part_name" in parts[0], parts
+    print("croissant: validated; splits and objects read through mlcroissant")
+
     # Cross-reader agreement on values, not only counts: success ratio per category.
     duck = dict(duckdb.sql(f"""
         SELECT o.category, avg(g.success::INT)
@@ -78,7 +107,6 @@ def main() -> int:
     assert keys == parts, (len(keys), len(parts))
 
     # The card's snippets run as printed, from inside the dataset folder.
-    card = (root / "README.md").read_text()
     snippets = re.findall(r"```python\n(.*?)```", card, flags=re.S)
     assert len(snippets) >= 5, len(snippets)
     here = os.getcwd()

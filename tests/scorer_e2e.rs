@@ -137,7 +137,7 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
     assert!(stdout.contains("AUC"), "{stdout}");
 
     // the library API the detector uses: the dataset's grasps on one partial view, twice
-    let scorer = langshape::scorer::load_scorer(&model).unwrap();
+    let scorer = langshape_downstream::scoring::load_scorer_checkpoint(&model).unwrap();
     assert_eq!(scorer.config().num_points, 64);
     let clouds = read_rows(
         &build,
@@ -236,20 +236,20 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
         "{meta}"
     );
     assert_eq!(
-        meta["training"]["detect"]["occluded_depth_m"], 0.0,
+        meta["training"]["detect"]["occluded_depth_m"], 0.02,
         "{meta}"
     );
     // Resuming with other detector settings would mix two example distributions.
-    let occluded = manifest(
+    let unchecked = manifest(
         tmp.path(),
         "mug4",
         &["mug"],
         1,
-        "\n[grasp_detect]\noccluded_depth_m = 0.02\n",
+        "\n[grasp_detect]\noccluded_depth_m = 0.0\n",
     );
     let out = langshape(&[
         "train-scorer",
-        occluded.to_str().unwrap(),
+        unchecked.to_str().unwrap(),
         "--data",
         b,
         "--out",
@@ -286,7 +286,7 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
     let text = eval_detected(&[]);
     assert!(text.contains("AUC"), "{text}");
     assert!(!text.contains("other [grasp_detect] settings"), "{text}");
-    let text = eval_detected(&["--detect", occluded.to_str().unwrap()]);
+    let text = eval_detected(&["--detect", unchecked.to_str().unwrap()]);
     assert!(
         text.contains("other [grasp_detect] settings than --detect's"),
         "{text}"
@@ -297,7 +297,7 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
         "--model",
         md_det.to_str().unwrap(),
         "--detect",
-        occluded.to_str().unwrap(),
+        unchecked.to_str().unwrap(),
     ]);
     assert!(!out.status.success());
     assert!(
@@ -331,10 +331,10 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
     };
     let (text, report) = grasp(&[]);
     assert!(!text.contains("other [grasp_detect] settings"), "{text}");
-    assert_eq!(report["detect"]["occluded_depth_m"], 0.0, "{report}");
-    let (text, report) = grasp(&["--detect", occluded.to_str().unwrap()]);
-    assert!(text.contains("than --detect's"), "{text}");
     assert_eq!(report["detect"]["occluded_depth_m"], 0.02, "{report}");
+    let (text, report) = grasp(&["--detect", unchecked.to_str().unwrap()]);
+    assert!(text.contains("than --detect's"), "{text}");
+    assert_eq!(report["detect"]["occluded_depth_m"], 0.0, "{report}");
     let out = langshape(&["train-scorer", b, "--out", md, "--examples", "detcted"]);
     assert!(!out.status.success());
     assert!(

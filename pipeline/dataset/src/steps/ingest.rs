@@ -1,0 +1,161 @@
+//! Step `ingest`: reads every object of the shard through the source readers, validates and
+//! cleans its mesh, checks its annotation and draws its tabletop scale.
+
+use langshape_geometry::SeedKey;
+use langshape_schema::ObjectRecord;
+use langshape_schema::tables::objects_to_batch;
+use langshape_source::{Annotation, SourceError};
+use rayon::prelude::*;
+
+use super::{map_objects, quarantine};
+use crate::{BuildContext, DatasetError, StepInput};
+use langshape_engine::Shard;
+use langshape_engine::{ShardResult, Step, TableSpec, fingerprint};
+
+/// The `ingest` step: reads and validates every object of the shard into the internal `ingest`
+/// table.
+pub struct Ingest;
+
+/// The step's name, as in markers, fingerprints and `deps`.
+pub const NAME: &str = "ingest";
+
+impl Step<BuildContext> for Ingest {
+    fn name(&self) -> &'static str {
+        NAME
+    }
+
+    fn version(&self) -> u32 {
+        1
+    }
+
+    fn deps(&self) -> &'static [&'static str] {
+        &[]
+    }
+
+    fn outputs(&self) -> &'static [TableSpec] {
+        &[TableSpec {
+            name: "ingest",
+            public: false,
+        }]
+    }
+
+    fn params(&self, ctx: &BuildContext) -> serde_json::Value {
+        let m = &ctx.manifest;
+        serde_json::json!({
+            "seed": m.build.seed,
+            "source": m.source,
+            "scale": m.scale,
+        })
+    }
+
+    /// The contents of every source file of the shard's objects.
+    fn input_digest(&self, ctx: &BuildContext, shard: &Shard) -> Result<String, DatasetError> {
+        let catalog = &ctx.catalog;
+        let per_object: Vec<String> = shard
+            .objects
+            .par_iter()
+            .map(|&i| {
+                let o = &catalog.objects[i];
+                let mut parts = vec![o.object_id.clone()];
+                for p in o.input_files() {
+                    parts.push(if p.exists() {
+                        fingerprint::of_file(p)?
+                    } else {
+                        "missing".to_string()
+                    });
+                }
+                Ok(parts.join(":"))
+            })
+            .collect::<Result<_, DatasetError>>()?;
+        Ok(fingerprint::of_json(&serde_json::json!(per_object)))
+    }
+
+    fn run(&self, input: &StepInput<'_>) -> Result<ShardResult, DatasetError> {
+        let catalog = &input.ctx.catalog;
+        let (rows, quarantined) = map_objects(input, &input.shard.objects, |&i| {
+            let src = &catalog.objects[i];
+            let fail = |e: &SourceError| quarantine(NAME, &src.object_id, e.path().display(), e);
+            let loaded = catalog.load(i).map_err(|e| fail(&e))?;
+            let [lo, hi] = input
+                .ctx
+                .manifest
+                .scale
+                .get(src.category.name)
+                .unwrap_or([0.1, 0.3]);
+            let mut rng = SeedKey {
+                build_seed: input.ctx.manifest.build.seed,
+                stage: NAME,
+                object_id: &src.object_id,
+                part: -1,
+                index: 0,
+            }
+            .rng();
+            let longest_m = rng.range(lo, hi);
+            let stats = loaded.mesh.stats();
+            let extent = stats.bbox.extents().into_iter().fold(0.0f64, f64::max);
+            if !(extent > 0.0 && extent.is_finite()) {
+                return Err(quarantine(
+                    NAME,
+                    &src.object_id,
+                    src.mesh_path.display(),
+                    "mesh has zero extent (all vertices coincide)",
+                ));
+            }
+            let scale = longest_m / extent;
+            let annotated = match &loaded.annotation {
+                Annotation::Points { points, .. } => points.len(),
+                Annotation::FaceLabels(l) => l.len(),
+            };
+            if annotated == 0 {
+                return Err(quarantine(
+                    NAME,
+                    &src.object_id,
+                    src.points_path.display(),
+                    "annotation is empty",
+                ));
+            }
+            let s = |v: [f64; 3]| [v[0] * scale, v[1] * scale, v[2] * scale];
+            Ok(ObjectRecord {
+                object_id: src.object_id.clone(),
+                synset: src.synset.clone(),
+                model_id: src.model_id.clone(),
+                category: src.category.name.to_string(),
+                source_kind: catalog.source_kind.to_string(),
+                mesh_path: catalog.relative(&src.mesh_path),
+                points_path: catalog.relative(&src.points_path),
+                labels_path: src
+                    .labels_path
+                    .as_ref()
+                    .map(|p| catalog.relative(p))
+                    .unwrap_or_default(),
+                scale,
+                num_vertices: stats.num_vertices as u32,
+                num_triangles: stats.num_triangles as u32,
+                degenerate_faces_removed: loaded.clean.degenerate_removed as u32,
+                duplicate_faces_removed: loaded.clean.duplicates_removed as u32,
+                surface_area_m2: stats.surface_area * scale * scale,
+                bbox_min_m: s(stats.bbox.min),
+                bbox_max_m: s(stats.bbox.max),
+                parts: Vec::new(),
+                icp_rmse_m: 0.0,
+                icp_fitness: 0.0,
+                object_from_annotation: [0.0; 16],
+                label_agreement: None,
+                annotation_agreement: 0.0,
+                lost_parts: Vec::new(),
+                scale_source: "category_range".into(),
+            })
+        });
+        let batch = objects_to_batch(&rows).map_err(|source| DatasetError::Table {
+            path: input
+                .dir
+                .table("ingest", false, input.shard.index, input.shard.count),
+            source,
+        })?;
+        Ok(ShardResult {
+            tables: vec![batch],
+            objects_done: rows.len() as u64,
+            quarantined,
+        })
+    }
+}

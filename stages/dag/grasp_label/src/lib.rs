@@ -1,0 +1,30 @@
+//! Grasp success labels from MuJoCo physics (mujoco-rs, libmujoco 3.17): VHACD convex
+//! decomposition of the object, the MJCF model of object and gripper, and the close-lift-shake
+//! trial with its metrics and failure reason.
+//!
+//! Pure domain code: no shards, no files beyond a user gripper's MJCF. Threading is the
+//! caller's: compile one [`TrialScene`] per object (its `MjModel` is `Sync`), give every
+//! worker its own `MjData` from [`TrialScene::make_data`], and call
+//! [`TrialScene::run_trial`]; each trial resets the state, so results do not depend on the
+//! thread count.
+
+#![warn(missing_docs)]
+
+pub mod contact_parts;
+pub mod decompose;
+pub mod error;
+pub mod params;
+pub mod scene;
+pub mod trial;
+pub mod user_gripper;
+
+pub use contact_parts::PartLookup;
+pub use decompose::{ConvexPiece, Decomposition, decompose};
+pub use error::LabelError;
+pub use params::{LabelParams, TrialParams, VhacdParams};
+pub use scene::{TablePlane, TrialScene};
+pub use trial::{FailureReason, FingerContacts, TrialOutcome};
+pub use user_gripper::UserGripper;
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,241 @@
+//! The grasp-label stage's parameters (the manifest's `[grasp_label]` section): decomposition,
+//! material, trial protocol and an optional user MJCF gripper.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::LabelError;
+use crate::user_gripper::UserGripper;
+
+/// VHACD settings (parry3d). Defaults keep a mug's handle hole and its open inside at tabletop
+/// scale (voxels of 2.5 mm for a 0.12 m object) while staying well under a second; a finer
+/// decomposition also halves the trials lost to hulls bridging concavities ("initial
+/// penetration") relative to resolution 40 / concavity 0.01.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VhacdParams {
+    /// Voxels along the longest side of the object.
+    pub resolution: u32,
+    /// Largest accepted concavity, relative to the object's size.
+    pub concavity: f32,
+    /// At most this many convex pieces (MuJoCo's cost grows with them).
+    pub max_convex_hulls: u32,
+    /// Every hull is simplified to at most this many vertices in MuJoCo (`maxhullvert`).
+    pub max_hull_vertices: u32,
+    /// VHACD's granularity of the search for the best clipping plane (1-16).
+    pub plane_downsampling: u32,
+    /// VHACD's precision of the hulls built while choosing a clipping plane (1-16).
+    pub convex_hull_downsampling: u32,
+    /// Touching pieces are merged while their joint hull adds at most this share of its
+    /// volume (0 keeps VHACD's pieces as they are); see `decompose::merge_pieces`.
+    pub merge_tolerance: f32,
+}
+
+impl Default for VhacdParams {
+    fn default() -> Self {
+        Self {
+            resolution: 48,
+            concavity: 0.005,
+            max_convex_hulls: 48,
+            max_hull_vertices: 32,
+            plane_downsampling: 4,
+            convex_hull_downsampling: 4,
+            merge_tolerance: 0.02,
+        }
+    }
+}
+
+/// The close-lift-shake protocol. Times in seconds, distances in metres, angles in radians;
+/// "up" is +y of the object frame (the ShapeNet v2 frame) and gravity points along -y.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrialParams {
+    /// MuJoCo's integration time step.
+    pub timestep_s: f64,
+    /// The open gripper starts this far back along the approach.
+    pub pre_grasp_offset_m: f64,
+    /// Duration of the approach from the pre-grasp pose to the grasp.
+    pub approach_time_s: f64,
+    /// Longest closing phase; it ends earlier once the fingers stop moving.
+    pub max_close_time_s: f64,
+    /// Grip force limit of each finger's position actuator (Robotiq 2F-85: 20-235 N).
+    pub finger_force_n: f64,
+    /// How far the palm lifts the object.
+    pub lift_height_m: f64,
+    /// The lift follows a smoothstep, peak acceleration 6 h / T^2: 0.12 m in 0.4 s is 4.5
+    /// m/s^2 (about 0.5 g, a brisk arm); 0.2 s was 18 m/s^2 and slipped sound grasps.
+    pub lift_time_s: f64,
+    /// Shake: `shake_cycles` sine oscillations of `shake_amplitude_rad` about each of two axes
+    /// (the grasp's closing axis, then its z axis), `shake_period_s` each. Peak angular
+    /// acceleration A (2 pi / T)^2: 0.25 rad at 0.4 s is 62 rad/s^2 (0.6 g at 10 cm from the
+    /// grip); 0.2 s was 4x that.
+    pub shake_amplitude_rad: f64,
+    /// Period of one shake oscillation.
+    pub shake_period_s: f64,
+    /// Oscillations about each of the two axes.
+    pub shake_cycles: u32,
+    /// Time the lifted object is held still after the shake.
+    pub hold_time_s: f64,
+    /// The object counts as lost once it moved this far relative to the palm.
+    pub drop_distance_m: f64,
+    /// A contact deeper than this at the grasp pose with open fingers is an initial
+    /// penetration (the sampler should have rejected it).
+    pub penetration_tolerance_m: f64,
+    /// Torsional friction of the pads (MuJoCo condim 4; a contact-patch radius, metres):
+    /// resists the object pivoting about the closing axis under its own weight.
+    pub torsional_friction_m: f64,
+    /// MuJoCo's multi-point convex collision (`multiccd`): flat pad-on-face contacts get
+    /// several points instead of one, so the object cannot pivot on a single point.
+    pub multi_point_contacts: bool,
+}
+
+impl Default for TrialParams {
+    fn default() -> Self {
+        Self {
+            timestep_s: 0.002,
+            pre_grasp_offset_m: 0.03,
+            approach_time_s: 0.04,
+            max_close_time_s: 0.2,
+            finger_force_n: 30.0,
+            lift_height_m: 0.12,
+            lift_time_s: 0.4,
+            shake_amplitude_rad: 0.25,
+            shake_period_s: 0.4,
+            shake_cycles: 1,
+            hold_time_s: 0.06,
+            drop_distance_m: 0.03,
+            penetration_tolerance_m: 0.003,
+            torsional_friction_m: 0.01,
+            multi_point_contacts: true,
+        }
+    }
+}
+
+/// Everything the grasp-label stage reads from the manifest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LabelParams {
+    /// The convex decomposition.
+    pub vhacd: VhacdParams,
+    /// Object density: mass = mesh volume x density. ShapeNet meshes are closed shells of
+    /// mostly hollow things, hence an effective density well below solid plastic.
+    pub density_kg_m3: f64,
+    /// Sliding friction of object and fingers (MuJoCo takes the larger of the two geoms').
+    pub friction: f64,
+    /// The close-lift-shake protocol.
+    pub trial: TrialParams,
+    /// A user MJCF gripper instead of the default parallel jaw.
+    pub user_gripper: Option<UserGripper>,
+}
+
+impl Default for LabelParams {
+    fn default() -> Self {
+        Self {
+            vhacd: VhacdParams::default(),
+            density_kg_m3: 150.0,
+            friction: 0.6,
+            trial: TrialParams::default(),
+            user_gripper: None,
+        }
+    }
+}
+
+fn check(field: &'static str, ok: bool, value: impl std::fmt::Display) -> Result<(), LabelError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(LabelError::Param {
+            field,
+            problem: format!("out of range: {value}"),
+        })
+    }
+}
+
+fn pos(v: f64) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+impl LabelParams {
+    /// Checks every field, naming the first bad one (`grasp_label.<field>`).
+    pub fn validate(&self) -> Result<(), LabelError> {
+        let v = &self.vhacd;
+        check(
+            "vhacd.resolution",
+            (8..=256).contains(&v.resolution),
+            v.resolution,
+        )?;
+        check(
+            "vhacd.concavity",
+            v.concavity.is_finite() && v.concavity > 0.0 && v.concavity < 1.0,
+            v.concavity,
+        )?;
+        check(
+            "vhacd.max_convex_hulls",
+            (1..=256).contains(&v.max_convex_hulls),
+            v.max_convex_hulls,
+        )?;
+        check(
+            "vhacd.max_hull_vertices",
+            (4..=1000).contains(&v.max_hull_vertices),
+            v.max_hull_vertices,
+        )?;
+        check(
+            "vhacd.plane_downsampling",
+            v.plane_downsampling >= 1,
+            v.plane_downsampling,
+        )?;
+        check(
+            "vhacd.convex_hull_downsampling",
+            v.convex_hull_downsampling >= 1,
+            v.convex_hull_downsampling,
+        )?;
+        check(
+            "vhacd.merge_tolerance",
+            v.merge_tolerance.is_finite() && (0.0..=0.5).contains(&v.merge_tolerance),
+            v.merge_tolerance,
+        )?;
+        check(
+            "density_kg_m3",
+            pos(self.density_kg_m3) && self.density_kg_m3 < 25_000.0,
+            self.density_kg_m3,
+        )?;
+        check(
+            "friction",
+            pos(self.friction) && self.friction <= 5.0,
+            self.friction,
+        )?;
+        let t = &self.trial;
+        check(
+            "trial.timestep_s",
+            pos(t.timestep_s) && t.timestep_s <= 0.01,
+            t.timestep_s,
+        )?;
+        for (field, value) in [
+            ("trial.pre_grasp_offset_m", t.pre_grasp_offset_m),
+            ("trial.approach_time_s", t.approach_time_s),
+            ("trial.max_close_time_s", t.max_close_time_s),
+            ("trial.finger_force_n", t.finger_force_n),
+            ("trial.lift_height_m", t.lift_height_m),
+            ("trial.lift_time_s", t.lift_time_s),
+            ("trial.shake_period_s", t.shake_period_s),
+            ("trial.drop_distance_m", t.drop_distance_m),
+            ("trial.penetration_tolerance_m", t.penetration_tolerance_m),
+            ("trial.torsional_friction_m", t.torsional_friction_m),
+        ] {
+            check(field, pos(value), value)?;
+        }
+        check(
+            "trial.shake_amplitude_rad",
+            t.shake_amplitude_rad.is_finite() && (0.0..=1.5).contains(&t.shake_amplitude_rad),
+            t.shake_amplitude_rad,
+        )?;
+        check(
+            "trial.hold_time_s",
+            t.hold_time_s.is_finite() && t.hold_time_s >= 0.0,
+            t.hold_time_s,
+        )?;
+        if let Some(u) = &self.user_gripper {
+            u.validate_fields()?;
+        }
+        Ok(())
+    }
+}

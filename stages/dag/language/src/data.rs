@@ -1,0 +1,714 @@
+//! Templates and corpus as data: parsing, validation against the schema's categories and part
+//! names, and the word lists (every name, synonym, hyponym and plural) the mode checker uses.
+//!
+//! The repository's `templates/` and `corpus/` folders are embedded at compile time, so the
+//! binary works from any directory; a build may point at another copy of the folders instead.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+use langshape_schema::{CATEGORIES, PART_NAMES, category_by_name};
+use serde::{Deserialize, Serialize};
+
+use crate::LanguageError;
+use crate::modes::Mode;
+use crate::text::{normalize, plural};
+
+/// The embedded data files, as (path relative to the repository root, contents).
+pub const EMBEDDED: &[(&str, &str)] = &[
+    (
+        "corpus/affordances.toml",
+        include_str!("../../../../corpus/affordances.toml"),
+    ),
+    (
+        "corpus/categories.toml",
+        include_str!("../../../../corpus/categories.toml"),
+    ),
+    (
+        "corpus/parts.toml",
+        include_str!("../../../../corpus/parts.toml"),
+    ),
+    (
+        "templates/conditional.toml",
+        include_str!("../../../../templates/conditional.toml"),
+    ),
+    (
+        "templates/declarative.toml",
+        include_str!("../../../../templates/declarative.toml"),
+    ),
+    (
+        "templates/descriptive.toml",
+        include_str!("../../../../templates/descriptive.toml"),
+    ),
+    (
+        "templates/fragments.toml",
+        include_str!("../../../../templates/fragments.toml"),
+    ),
+    (
+        "templates/imperative.toml",
+        include_str!("../../../../templates/imperative.toml"),
+    ),
+    (
+        "templates/interrogative.toml",
+        include_str!("../../../../templates/interrogative.toml"),
+    ),
+];
+
+/// The grammatical kind of a template (each has its own `templates/<kind>.toml`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    /// A request to the robot ("Pick up the {object} by {the_part} ...").
+    Imperative,
+    /// A question ("Could you pick up ...?").
+    Interrogative,
+    /// A statement of the speaker's own aim ("I want to ..., so I will hold ...").
+    Declarative,
+    /// A condition and what to do then ("If ..., hold ...", "When ...").
+    Conditional,
+    /// A description of the part as the place to hold ("The {part} of the {object} is ...").
+    Descriptive,
+    /// The short noun phrases of `part_object_fragment`.
+    Fragment,
+}
+
+impl Kind {
+    /// Every kind but [`Kind::Fragment`].
+    pub const SENTENCE_KINDS: [Kind; 5] = [
+        Kind::Imperative,
+        Kind::Interrogative,
+        Kind::Declarative,
+        Kind::Conditional,
+        Kind::Descriptive,
+    ];
+
+    /// The kind's snake_case name, as serialised.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Kind::Imperative => "imperative",
+            Kind::Interrogative => "interrogative",
+            Kind::Declarative => "declarative",
+            Kind::Conditional => "conditional",
+            Kind::Descriptive => "descriptive",
+            Kind::Fragment => "fragment",
+        }
+    }
+}
+
+/// What a template's placeholders fill in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Slot {
+    /// An object word (`{object}`, `{a_object}`).
+    Object,
+    /// A part word (`{part}`, `{a_part}`, `{the_part}`).
+    Part,
+    /// An affordance phrase (`{affordance}`).
+    Affordance,
+    /// An intention clause (`{intention}`).
+    Intention,
+}
+
+/// One sentence (or fragment) template of `templates/*.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Template {
+    /// Unique over all template files.
+    pub id: String,
+    /// Its grammatical kind.
+    pub kind: Kind,
+    /// The text with its placeholders.
+    pub text: String,
+    /// The slots its placeholders fill, each once.
+    pub slots: Vec<Slot>,
+    /// The language modes it may serve.
+    pub modes: Vec<Mode>,
+}
+
+impl Template {
+    /// Whether the template fills slot `s`.
+    pub fn has(&self, s: Slot) -> bool {
+        self.slots.contains(&s)
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TemplateFile {
+    template: Vec<Template>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CategoryEntry {
+    name: String,
+    synonyms: Vec<String>,
+    hyponyms: Vec<String>,
+    one_best_part: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CategoriesFile {
+    category: Vec<CategoryEntry>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartEntry {
+    name: String,
+    synonyms: Vec<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartsFile {
+    part: Vec<PartEntry>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AffordanceEntry {
+    category: String,
+    part: String,
+    #[serde(default)]
+    many: bool,
+    #[serde(default)]
+    synonyms: Vec<String>,
+    affordances: Vec<String>,
+    intentions: Vec<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AffordancesFile {
+    entry: Vec<AffordanceEntry>,
+}
+
+/// The words for one category.
+#[derive(Debug, Clone)]
+pub struct CategoryWords {
+    /// Name first, then synonyms and hyponyms (singular, as written in the corpus).
+    pub forms: Vec<String>,
+    /// Every form and its plural, normalized: what hiding the object hides.
+    pub vocab: Vec<String>,
+    /// The part name `one_best_part` sentences name.
+    pub one_best_part: String,
+}
+
+/// The words and uses of one part of one category.
+#[derive(Debug, Clone)]
+pub struct PartWords {
+    /// The part name first, then its synonyms (from `parts.toml`, then the entry's own).
+    pub forms: Vec<String>,
+    /// Every form and its plural, normalized: what hiding the part hides.
+    pub vocab: Vec<String>,
+    /// The part usually comes several to an object ("one of the legs").
+    pub many: bool,
+    /// Verb phrases of what the part is for (read after "to").
+    pub affordances: Vec<String>,
+    /// First-person clauses ("I want to ...") of why one would grasp it.
+    pub intentions: Vec<String>,
+}
+
+/// Templates and corpus, validated.
+#[derive(Debug, Clone)]
+pub struct LanguageData {
+    /// Every template, in file order.
+    pub templates: Vec<Template>,
+    /// Keyed by category name.
+    pub categories: BTreeMap<String, CategoryWords>,
+    /// Keyed by (category, part name).
+    pub parts: BTreeMap<(String, String), PartWords>,
+    /// Every object word of every category (normalized, longest first).
+    pub all_object_vocab: Vec<String>,
+    /// Every part word of every category (normalized, longest first).
+    pub all_part_vocab: Vec<String>,
+}
+
+fn bad(file: &str, entry: impl Into<String>, problem: impl Into<String>) -> LanguageError {
+    LanguageError::Data {
+        file: file.to_string(),
+        entry: entry.into(),
+        problem: problem.into(),
+    }
+}
+
+fn parse<T: serde::de::DeserializeOwned>(file: &str, text: &str) -> Result<T, LanguageError> {
+    toml::from_str(text).map_err(|e| bad(file, "(file)", e.to_string()))
+}
+
+fn vocab_of(forms: &[String]) -> Vec<String> {
+    let mut v: BTreeSet<String> = BTreeSet::new();
+    for f in forms {
+        let n = normalize(f);
+        v.insert(plural(&n));
+        v.insert(n);
+    }
+    let mut v: Vec<String> = v.into_iter().collect();
+    v.sort_by(|a, b| b.len().cmp(&a.len()).then(a.cmp(b)));
+    v
+}
+
+fn check_word(file: &str, entry: &str, w: &str) -> Result<(), LanguageError> {
+    if w.trim().is_empty() || w != w.trim() || w.contains("  ") || w.chars().any(char::is_control) {
+        return Err(bad(
+            file,
+            entry,
+            format!("word `{w}` is empty or badly spaced"),
+        ));
+    }
+    if w != w.to_lowercase() {
+        return Err(bad(file, entry, format!("word `{w}` must be lower case")));
+    }
+    Ok(())
+}
+
+impl LanguageData {
+    /// The data embedded in the binary.
+    pub fn embedded() -> Result<Self, LanguageError> {
+        let files: Vec<(String, String)> = EMBEDDED
+            .iter()
+            .map(|(p, t)| ((*p).to_string(), (*t).to_string()))
+            .collect();
+        Self::from_files(&files)
+    }
+
+    /// The `.toml` files under `root/templates` and `root/corpus`, sorted by path.
+    pub fn data_files(root: &Path) -> Result<Vec<std::path::PathBuf>, LanguageError> {
+        let mut out = Vec::new();
+        for sub in ["corpus", "templates"] {
+            let dir = root.join(sub);
+            let rd = std::fs::read_dir(&dir).map_err(|e| LanguageError::Io {
+                path: dir.clone(),
+                source: e,
+            })?;
+            for e in rd {
+                let p = e
+                    .map_err(|e| LanguageError::Io {
+                        path: dir.clone(),
+                        source: e,
+                    })?
+                    .path();
+                if p.extension().is_some_and(|x| x == "toml") {
+                    out.push(p);
+                }
+            }
+        }
+        out.sort();
+        Ok(out)
+    }
+
+    /// Loads `root/templates/*.toml` and `root/corpus/*.toml`.
+    pub fn from_dir(root: &Path) -> Result<Self, LanguageError> {
+        let mut files = Vec::new();
+        for p in Self::data_files(root)? {
+            let text = std::fs::read_to_string(&p).map_err(|e| LanguageError::Io {
+                path: p.clone(),
+                source: e,
+            })?;
+            let rel = p.strip_prefix(root).unwrap_or(&p).display().to_string();
+            files.push((rel, text));
+        }
+        Self::from_files(&files)
+    }
+
+    /// Parses and validates (path, contents) pairs: `corpus/{categories,parts,affordances}.toml`
+    /// and any number of `templates/*.toml`. Errors name the file and the entry.
+    pub fn from_files(files: &[(String, String)]) -> Result<Self, LanguageError> {
+        let (cat_file, cat_text) = find_file(files, "corpus/categories.toml")?;
+        let (part_file, part_text) = find_file(files, "corpus/parts.toml")?;
+        let (aff_file, aff_text) = find_file(files, "corpus/affordances.toml")?;
+
+        let part_syn = parse_part_synonyms(part_file, part_text)?;
+        let categories = parse_categories(cat_file, cat_text)?;
+        let all_object_vocab = {
+            let forms: Vec<String> = categories.values().flat_map(|c| c.forms.clone()).collect();
+            vocab_of(&forms)
+        };
+        let parts = parse_affordances(aff_file, aff_text, &part_syn, &all_object_vocab)?;
+        let all_part_vocab = {
+            let forms: Vec<String> = parts.values().flat_map(|p| p.forms.clone()).collect();
+            vocab_of(&forms)
+        };
+        let mut data = LanguageData {
+            templates: Vec::new(),
+            categories,
+            parts,
+            all_object_vocab,
+            all_part_vocab,
+        };
+        data.check_purposes(aff_file)?;
+        data.add_templates(files)?;
+        data.check_template_coverage()?;
+        Ok(data)
+    }
+
+    /// Affordances and intentions serve every mode, so they may name no object or part.
+    fn check_purposes(&self, aff_file: &str) -> Result<(), LanguageError> {
+        for ((c, p), w) in &self.parts {
+            for phrase in w.affordances.iter().chain(&w.intentions) {
+                let n = normalize(phrase);
+                let hit = crate::text::find_any(&n, &self.all_object_vocab)
+                    .or_else(|| crate::text::find_any(&n, &self.all_part_vocab));
+                if let Some(h) = hit {
+                    return Err(bad(
+                        aff_file,
+                        format!("entry ({c}, {p})"),
+                        format!("`{phrase}` names `{h}`, an object or part word"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Parses every `templates/` file in the order given, checking each template against
+    /// the vocabulary and every id for uniqueness.
+    fn add_templates(&mut self, files: &[(String, String)]) -> Result<(), LanguageError> {
+        let mut ids = BTreeSet::new();
+        for (file, text) in files {
+            if !file.replace('\\', "/").contains("templates/") {
+                continue;
+            }
+            let tf: TemplateFile = parse(file, text)?;
+            for t in tf.template {
+                let entry = format!("template `{}`", t.id);
+                self.check_template(&t).map_err(|p| bad(file, &entry, p))?;
+                if !ids.insert(t.id.clone()) {
+                    return Err(bad(file, entry, "id is used twice"));
+                }
+                self.templates.push(t);
+            }
+        }
+        Ok(())
+    }
+
+    /// Every sentence kind has a template and every mode is served by one.
+    fn check_template_coverage(&self) -> Result<(), LanguageError> {
+        for k in Kind::SENTENCE_KINDS {
+            if !self.templates.iter().any(|t| t.kind == k) {
+                return Err(bad("templates/", k.as_str(), "has no template"));
+            }
+        }
+        for m in Mode::ALL {
+            if !self.templates.iter().any(|t| t.modes.contains(&m)) {
+                return Err(bad(
+                    "templates/",
+                    m.as_str(),
+                    "no template serves this mode",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn check_template(&self, t: &Template) -> Result<(), String> {
+        const PLACEHOLDERS: &[(&str, Slot)] = &[
+            ("{object}", Slot::Object),
+            ("{a_object}", Slot::Object),
+            ("{part}", Slot::Part),
+            ("{a_part}", Slot::Part),
+            ("{the_part}", Slot::Part),
+            ("{affordance}", Slot::Affordance),
+            ("{intention}", Slot::Intention),
+        ];
+        let mut rest = t.text.clone();
+        let mut used = BTreeSet::new();
+        for (ph, slot) in PLACEHOLDERS {
+            if rest.contains(ph) {
+                used.insert(*slot);
+                rest = rest.replace(ph, " ");
+            }
+        }
+        if rest.contains('{') || rest.contains('}') {
+            return Err(format!("text `{}` has an unknown placeholder", t.text));
+        }
+        let declared: BTreeSet<Slot> = t.slots.iter().copied().collect();
+        if declared != used || declared.len() != t.slots.len() {
+            return Err(format!(
+                "slots {:?} do not match the placeholders of its text ({used:?})",
+                t.slots
+            ));
+        }
+        let n = normalize(&rest);
+        if let Some(h) = crate::text::find_any(&n, &self.all_object_vocab)
+            .or_else(|| crate::text::find_any(&n, &self.all_part_vocab))
+        {
+            return Err(format!(
+                "its fixed words name `{h}`, an object or part word"
+            ));
+        }
+        if t.modes.is_empty() {
+            return Err("serves no mode".into());
+        }
+        let (o, p) = (t.has(Slot::Object), t.has(Slot::Part));
+        let purpose = t.has(Slot::Affordance) || t.has(Slot::Intention);
+        let fragment = t.kind == Kind::Fragment;
+        if fragment != (t.modes == [Mode::PartObjectFragment]) {
+            return Err("fragments serve exactly part_object_fragment, sentences never".into());
+        }
+        if fragment && (!o || !p || purpose) {
+            return Err("a fragment names the object and the part and nothing else".into());
+        }
+        if !fragment && !purpose {
+            return Err("a sentence needs an affordance or an intention".into());
+        }
+        for m in &t.modes {
+            let ok = match m {
+                Mode::FullData => !fragment,
+                Mode::KnownAll | Mode::OneBestPart => o && p,
+                Mode::PartKnownObjectUnknown => p && !o,
+                Mode::PartUnknownObjectKnown => o && !p,
+                Mode::PartUnknownObjectUnknown => !o && !p,
+                Mode::PartObjectFragment => fragment,
+            };
+            if !ok {
+                return Err(format!("its slots cannot serve mode {}", m.as_str()));
+            }
+        }
+        if !fragment && !t.modes.contains(&Mode::FullData) {
+            return Err("every sentence template serves full_data".into());
+        }
+        Ok(())
+    }
+
+    /// The words of category `name`.
+    pub fn category(&self, name: &str) -> Option<&CategoryWords> {
+        self.categories.get(name)
+    }
+
+    /// The words and uses of part name `part` of `category`.
+    pub fn part(&self, category: &str, part: &str) -> Option<&PartWords> {
+        self.parts.get(&(category.to_string(), part.to_string()))
+    }
+
+    /// Template counts per kind.
+    pub fn counts_per_kind(&self) -> BTreeMap<&'static str, usize> {
+        let mut m = BTreeMap::new();
+        for t in &self.templates {
+            *m.entry(t.kind.as_str()).or_insert(0) += 1;
+        }
+        m
+    }
+}
+
+/// The (path, contents) of the file whose path ends with `name` (either slash).
+fn find_file<'f>(
+    files: &'f [(String, String)],
+    name: &str,
+) -> Result<(&'f str, &'f str), LanguageError> {
+    files
+        .iter()
+        .find(|(p, _)| p.replace('\\', "/").ends_with(name))
+        .map(|(p, t)| (p.as_str(), t.as_str()))
+        .ok_or_else(|| bad(name, "(file)", "is missing"))
+}
+
+/// `corpus/parts.toml`: exactly the 35 part names of the schema, each with its synonyms.
+fn parse_part_synonyms(
+    part_file: &str,
+    part_text: &str,
+) -> Result<BTreeMap<String, Vec<String>>, LanguageError> {
+    let parts_file: PartsFile = parse(part_file, part_text)?;
+    let mut part_syn: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for p in parts_file.part {
+        let entry = format!("part `{}`", p.name);
+        if !PART_NAMES.contains(&p.name.as_str()) {
+            return Err(bad(part_file, entry, "is not one of the 35 part names"));
+        }
+        for w in &p.synonyms {
+            check_word(part_file, &entry, w)?;
+        }
+        if part_syn.insert(p.name.clone(), p.synonyms).is_some() {
+            return Err(bad(part_file, entry, "is listed twice"));
+        }
+    }
+    if let Some(missing) = PART_NAMES.iter().find(|n| !part_syn.contains_key(**n)) {
+        return Err(bad(part_file, format!("part `{missing}`"), "is missing"));
+    }
+    Ok(part_syn)
+}
+
+/// `corpus/categories.toml`: exactly the 16 categories, each best part one of its own.
+fn parse_categories(
+    cat_file: &str,
+    cat_text: &str,
+) -> Result<BTreeMap<String, CategoryWords>, LanguageError> {
+    let cats_file: CategoriesFile = parse(cat_file, cat_text)?;
+    let mut categories = BTreeMap::new();
+    for c in cats_file.category {
+        let entry = format!("category `{}`", c.name);
+        let Some(schema) = category_by_name(&c.name).filter(|s| s.name == c.name) else {
+            return Err(bad(cat_file, entry, "is not one of the 16 categories"));
+        };
+        if !schema.parts.contains(&c.one_best_part.as_str()) {
+            return Err(bad(
+                cat_file,
+                entry,
+                format!(
+                    "one_best_part `{}` is not a part of it ({})",
+                    c.one_best_part,
+                    schema.parts.join(", ")
+                ),
+            ));
+        }
+        let mut forms = vec![c.name.clone()];
+        for w in c.synonyms.iter().chain(&c.hyponyms) {
+            check_word(cat_file, &entry, w)?;
+            if !forms.contains(w) {
+                forms.push(w.clone());
+            }
+        }
+        let words = CategoryWords {
+            vocab: vocab_of(&forms),
+            forms,
+            one_best_part: c.one_best_part,
+        };
+        if categories.insert(c.name.clone(), words).is_some() {
+            return Err(bad(cat_file, entry, "is listed twice"));
+        }
+    }
+    if let Some(missing) = CATEGORIES.iter().find(|c| !categories.contains_key(c.name)) {
+        return Err(bad(
+            cat_file,
+            format!("category `{}`", missing.name),
+            "is missing",
+        ));
+    }
+    Ok(categories)
+}
+
+/// `corpus/affordances.toml`: one entry per (category, part name) of the schema.
+fn parse_affordances(
+    aff_file: &str,
+    aff_text: &str,
+    part_syn: &BTreeMap<String, Vec<String>>,
+    all_object_vocab: &[String],
+) -> Result<BTreeMap<(String, String), PartWords>, LanguageError> {
+    let aff: AffordancesFile = parse(aff_file, aff_text)?;
+    let mut parts = BTreeMap::new();
+    for e in aff.entry {
+        let entry = format!("entry ({}, {})", e.category, e.part);
+        let key = (e.category.clone(), e.part.clone());
+        let words = part_words(aff_file, &entry, e, part_syn, all_object_vocab)?;
+        if parts.insert(key, words).is_some() {
+            return Err(bad(aff_file, entry, "is listed twice"));
+        }
+    }
+    for c in &CATEGORIES {
+        for p in c.parts {
+            if !parts.contains_key(&(c.name.to_string(), (*p).to_string())) {
+                return Err(bad(
+                    aff_file,
+                    format!("entry ({}, {p})", c.name),
+                    "is missing",
+                ));
+            }
+        }
+    }
+    Ok(parts)
+}
+
+/// The words of one affordance entry: its part's name and synonyms (from `parts.toml` and
+/// the entry), none containing an object word, and at least two well-formed affordances and
+/// intentions.
+fn part_words(
+    aff_file: &str,
+    entry: &str,
+    e: AffordanceEntry,
+    part_syn: &BTreeMap<String, Vec<String>>,
+    all_object_vocab: &[String],
+) -> Result<PartWords, LanguageError> {
+    let Some(schema) = category_by_name(&e.category).filter(|s| s.name == e.category) else {
+        return Err(bad(aff_file, entry, "names an unknown category"));
+    };
+    if !schema.parts.contains(&e.part.as_str()) {
+        return Err(bad(
+            aff_file,
+            entry,
+            format!(
+                "`{}` is not a part of {} ({})",
+                e.part,
+                e.category,
+                schema.parts.join(", ")
+            ),
+        ));
+    }
+    let mut forms = vec![e.part.clone()];
+    for w in part_syn
+        .get(&e.part)
+        .into_iter()
+        .flatten()
+        .chain(&e.synonyms)
+    {
+        check_word(aff_file, entry, w)?;
+        if !forms.contains(w) {
+            forms.push(w.clone());
+        }
+    }
+    // A part synonym that contains an object word would leak the object in the
+    // modes that hide it; the schema's own part names are exempt (the earphone's
+    // `earphone`), the generator then picks another form.
+    for w in forms.iter().skip(1) {
+        if let Some(o) = crate::text::find_any(&normalize(w), all_object_vocab) {
+            return Err(bad(
+                aff_file,
+                entry,
+                format!("part word `{w}` contains the object word `{o}`"),
+            ));
+        }
+    }
+    if e.affordances.len() < 2 || e.intentions.len() < 2 {
+        return Err(bad(
+            aff_file,
+            entry,
+            "needs at least 2 affordances and 2 intentions",
+        ));
+    }
+    for a in &e.affordances {
+        check_phrase(aff_file, entry, a, false)?;
+    }
+    for i in &e.intentions {
+        check_phrase(aff_file, entry, i, true)?;
+    }
+    Ok(PartWords {
+        vocab: vocab_of(&forms),
+        forms,
+        many: e.many,
+        affordances: e.affordances,
+        intentions: e.intentions,
+    })
+}
+
+fn check_phrase(file: &str, entry: &str, p: &str, intention: bool) -> Result<(), LanguageError> {
+    if p.trim().is_empty() || p != p.trim() || p.contains("  ") || p.chars().any(char::is_control) {
+        return Err(bad(file, entry, format!("`{p}` is empty or badly spaced")));
+    }
+    if p.ends_with(['.', '?', '!', ',', ';']) || p.contains(['{', '}']) {
+        return Err(bad(
+            file,
+            entry,
+            format!("`{p}` ends in punctuation or has braces"),
+        ));
+    }
+    if intention {
+        if !(p.starts_with("I ") || p.starts_with("I'")) {
+            return Err(bad(
+                file,
+                entry,
+                format!("intention `{p}` must start with `I`"),
+            ));
+        }
+    } else if !p.starts_with(|c: char| c.is_ascii_lowercase()) {
+        return Err(bad(
+            file,
+            entry,
+            format!("affordance `{p}` must start with a lower-case verb"),
+        ));
+    }
+    if let Some(problem) = crate::text::surface_problem(p) {
+        return Err(bad(file, entry, format!("`{p}` {problem}")));
+    }
+    Ok(())
+}

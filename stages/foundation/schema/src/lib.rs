@@ -1,0 +1,20 @@
+//! The data contract shared by every stage and by consumers: the 16 ShapeNet-part categories
+//! and their 50 global part labels, the record types of each table, and their Arrow schemas.
+
+#![warn(missing_docs)]
+
+mod arrow_util;
+pub mod categories;
+pub mod grasp_labels;
+pub mod grasps;
+pub mod language;
+pub mod records;
+pub mod splits;
+pub mod tables;
+
+pub use categories::{CATEGORIES, Category, PART_NAMES, category_by_name, category_by_synset};
+pub use records::{CloudKind, CloudRecord, Intrinsics, ObjectRecord, PartStats};
+pub use tables::MeshLabelsRecord;
+
+/// Version of the on-disk schema, written into Parquet metadata and `dataset.json`.
+pub const SCHEMA_VERSION: &str = "1.1.0";
