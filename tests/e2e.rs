@@ -510,32 +510,6 @@ fn pyarrow_reads_the_shards() {
     );
 }
 
-/// A closed, outward-wound box as OBJ text (1-based indices from `base`).
-fn obj_box(min: [f64; 3], max: [f64; 3], base: usize) -> String {
-    let mut s = String::new();
-    for i in 0..8 {
-        let p = [
-            if i & 1 == 0 { min[0] } else { max[0] },
-            if i & 2 == 0 { min[1] } else { max[1] },
-            if i & 4 == 0 { min[2] } else { max[2] },
-        ];
-        s += &format!("v {} {} {}\n", p[0], p[1], p[2]);
-    }
-    let quads = [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ];
-    for q in quads {
-        let [a, b, c, d] = q.map(|k| k + base);
-        s += &format!("f {a} {b} {c}\nf {a} {c} {d}\n");
-    }
-    s
-}
-
 #[test]
 fn mesh_folder_objects_build_with_their_group_labels() {
     let tmp = tempfile::tempdir().unwrap();

@@ -375,10 +375,12 @@ pub fn render(dir: &BuildDir, doc: &DatasetJson) -> Result<String, DatasetError>
     }
 
     // Splits.
-    s.push_str("\n## Splits\n\n`splits` has one row per (object_id, part_label). *part_wise*: 8:1:1 within each of the 35 part names; *object_wise*: 8:1:1 within each of the 16 categories, all parts of an object together (ranked by a seeded hash over the whole source, largest-remainder rounding, so a category of 2 objects is all train). The compositional subsets follow the paper: `compositional_table` trains on chair, laptop and skateboard (`related_train`) or on categories sharing no object or part with the test set (`non_related_train`) and tests on table legs and tops; `compositional_mug` likewise with guitar and pistol -> mug bodies and handles.\n\n| column | value | keys |\n|---|---|---:|\n");
+    s.push_str("\n## Splits\n\n`splits` has one row per (object_id, part_label). *part_wise*: 8:1:1 within each part name; *object_wise*: 8:1:1 within each category, all parts of an object together (ranked by a seeded hash over the whole source, largest-remainder rounding, so a category of 2 objects is all train). The compositional subsets follow the paper: `compositional_table` trains on chair, laptop and skateboard (`related_train`) or on categories sharing no object or part with the test set (`non_related_train`) and tests on table legs and tops; `compositional_mug` likewise with guitar and pistol -> mug bodies and handles.\n\n| column | value | keys |\n|---|---|---:|\n");
     for ((col, v), n) in &c.splits {
         let _ = writeln!(s, "| `{col}` | {v} | {n} |");
     }
+
+    part_labels(&mut s, doc);
 
     // How it was built.
     s.push_str("\n## How it was built\n\n| stage | version | shards | fingerprint of its shard fingerprints |\n|---|---:|---:|---|\n");
@@ -412,6 +414,25 @@ pub fn render(dir: &BuildDir, doc: &DatasetJson) -> Result<String, DatasetError>
 /// The card's label-quality section: how the transferred part labels agree with the
 /// annotation (every source) and with ground truth (procedural sources), per category and
 /// part, and the objects that lost an annotated part.
+/// Which label means which part: ShapeNet-part's 0..49 by reference, declared categories in
+/// full (the same table as `dataset.json`'s `categories`).
+fn part_labels(s: &mut String, doc: &DatasetJson) {
+    s.push_str("\n## Part labels\n\n`part_label` columns hold global part labels: 0..49 are ShapeNet-part's (16 categories, in synset order); `dataset.json` lists every category with each label and its part name under `categories`.\n");
+    let declared: Vec<_> = doc.categories.iter().filter(|c| c.declared).collect();
+    if declared.is_empty() {
+        return;
+    }
+    s.push_str("\nCategories the source declared (labels from 50, allocated by category name):\n\n| category | synset | labels |\n|---|---|---|\n");
+    for c in declared {
+        let labels: Vec<String> = c
+            .labels
+            .iter()
+            .map(|l| format!("{} {}", l.label, l.part))
+            .collect();
+        let _ = writeln!(s, "| {} | `{}` | {} |", c.name, c.synset, labels.join(", "));
+    }
+}
+
 fn label_quality(s: &mut String, c: &Counts) {
     s.push_str("\n## Label quality\n\nPart labels are transferred from annotation points to mesh faces. *Annotation agreement* is the share of annotation points whose nearest surface point's face carries their own label (every source); *ground truth* is the area-weighted agreement with the true face labels (procedural sources only). Per part, *precision* and *recall* compare the annotation points' nearest faces with the points' labels (`objects.parts`).\n\n| category | objects | annotation agreement (mean) | lowest | ground truth (mean) |\n|---|---:|---:|---:|---:|\n");
     for (cat, q) in &c.quality {

@@ -24,7 +24,7 @@ pub const COLUMN_DOCS: &[(&str, &str, &str, &str, &str)] = &[
         "category",
         "-",
         "-",
-        "one of the 16 ShapeNet-part categories (lower case)",
+        "one of the 16 ShapeNet-part categories or a category the source declared (lower case)",
     ),
     (
         "objects",
@@ -179,7 +179,7 @@ pub const COLUMN_DOCS: &[(&str, &str, &str, &str, &str)] = &[
         "face_labels",
         "-",
         "-",
-        "global part label (0..49) of every face, in face order",
+        "global part label (0..49, declared categories from 50) of every face, in face order",
     ),
     ("clouds", "object_id", "-", "-", "key"),
     ("clouds", "category", "-", "-", "object category"),
@@ -230,7 +230,7 @@ pub const COLUMN_DOCS: &[(&str, &str, &str, &str, &str)] = &[
         "labels",
         "-",
         "-",
-        "global part label (0..49) of each point",
+        "global part label (0..49, declared categories from 50) of each point",
     ),
     (
         "clouds",
@@ -600,7 +600,7 @@ pub const COLUMN_DOCS: &[(&str, &str, &str, &str, &str)] = &[
         "part_name",
         "-",
         "-",
-        "one of the 35 part names",
+        "one of the 35 part names, or a declared category's",
     ),
     (
         "language",

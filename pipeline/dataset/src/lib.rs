@@ -34,6 +34,7 @@ pub mod card_columns;
 pub mod catalog;
 pub mod commands;
 pub mod context;
+pub mod corpus_draft;
 pub mod error;
 pub mod hub;
 pub mod layout;

@@ -319,6 +319,9 @@ impl Manifest {
             SourceSection::MeshFolder { root, .. } => *root = base.join(&*root),
             SourceSection::Procedural { .. } => {}
         }
+        if let Some(corpus) = &mut m.language.corpus {
+            *corpus = base.join(&*corpus);
+        }
         Ok(m)
     }
 

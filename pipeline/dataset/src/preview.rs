@@ -312,6 +312,8 @@ fn examples(items: impl Iterator<Item = String>) -> String {
 /// Draws the preview and returns the PNG bytes (written to a file by the CLI).
 pub fn preview(req: &PreviewRequest) -> Result<PreviewReport, PreviewError> {
     let dir = req.dir.as_path();
+    let manifest = read_manifest_copy(&BuildDir::new(dir))?;
+    crate::run::install_categories(&BuildDir::new(dir), &manifest)?;
     let (object_id, objects_shard) = find_object(dir, &req.object)?;
     let (cloud, last) = the_view(dir, &objects_shard, &object_id, req.view)?;
     let category =
@@ -361,7 +363,6 @@ pub fn preview(req: &PreviewRequest) -> Result<PreviewReport, PreviewError> {
         text: s.text.clone(),
         part_label: Some(s.part_label),
     });
-    let manifest = read_manifest_copy(&BuildDir::new(dir))?;
     let (camera, view_text, world_from_object) = view_camera(&cloud, &object_id, req.view, last)?;
     let scene = Scene {
         title: format!("{}  {}", category.name, object_id),

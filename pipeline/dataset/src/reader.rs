@@ -44,6 +44,10 @@ pub struct DatasetJson {
     pub tables: BTreeMap<String, TableEntry>,
     /// Object counts.
     pub counts: Counts,
+    /// Every category's part labels with their names (ShapeNet-part's 0..49 and those the
+    /// source declared), so a consumer maps labels to names without langshape.
+    #[serde(default)]
+    pub categories: Vec<langshape_schema::CategoryLabels>,
 }
 
 /// The object counts of `dataset.json`.
@@ -79,6 +83,14 @@ pub enum ReaderError {
         path: PathBuf,
         /// Why it could not be read.
         source: std::io::Error,
+    },
+    /// The categories `dataset.json` records cannot be installed in this process.
+    #[error("{path}: {source}")]
+    Categories {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: langshape_schema::CategoryError,
     },
     /// `dataset.json` is not this version's format.
     #[error("{path}: not a langshape dataset.json: {source}")]
@@ -163,8 +175,13 @@ impl Dataset {
             path: path.clone(),
             source,
         })?;
-        let doc =
-            serde_json::from_str(&text).map_err(|source| ReaderError::Json { path, source })?;
+        let doc: DatasetJson = serde_json::from_str(&text).map_err(|source| ReaderError::Json {
+            path: path.clone(),
+            source,
+        })?;
+        // The lookups (names, part labels) must know the categories the source declared.
+        langshape_schema::user_categories::install_table(&doc.categories)
+            .map_err(|source| ReaderError::Categories { path, source })?;
         Ok(Self { dir, doc })
     }
 

@@ -119,6 +119,9 @@ fn run_build_in_pool(
         issues = ctx.catalog.issues.len(),
         "source scanned"
     );
+    // Words for every category the scan found (a declared one needs a user corpus): a gap
+    // fails here, naming the category, before hours of rendering and trials.
+    steps::language::load_data(manifest)?;
     let plan = make_plan(&ctx, &steps)?;
     let ran = run_stages(&ctx, dir, &plan, &steps, &run_options(opts));
     // Keep what was committed visible in the quarantine report, also when a stage failed
@@ -182,6 +185,32 @@ pub fn read_manifest_copy(dir: &BuildDir) -> Result<Manifest, DatasetError> {
     })
 }
 
+/// Makes the categories a build's source declared known to this process, for commands that
+/// read a build without scanning its source: from `dataset.json` once finalized, otherwise
+/// from the mesh folder's side-car. Built-in categories need nothing.
+pub fn install_categories(dir: &BuildDir, manifest: &Manifest) -> Result<(), DatasetError> {
+    let json = dir.dataset_json();
+    if let Ok(text) = std::fs::read_to_string(&json)
+        && let Ok(doc) = serde_json::from_str::<crate::reader::DatasetJson>(&text)
+    {
+        return langshape_schema::user_categories::install_table(&doc.categories).map_err(|e| {
+            DatasetError::State {
+                path: json,
+                message: e.to_string(),
+            }
+        });
+    }
+    install_source_categories(manifest)
+}
+
+/// Installs the categories the manifest's source declares (a mesh folder's `[categories]`).
+pub fn install_source_categories(manifest: &Manifest) -> Result<(), DatasetError> {
+    if let crate::manifest::SourceSection::MeshFolder { root, .. } = &manifest.source {
+        langshape_source::mesh_folder::install_declared_categories(root)?;
+    }
+    Ok(())
+}
+
 /// Checks that every stage is committed for every shard with its current fingerprint, then
 /// writes the quarantine report and `dataset.json`. Identical for one build or N ranks.
 pub fn finalize(dir: &BuildDir) -> Result<(), DatasetError> {
@@ -222,6 +251,7 @@ fn write_dataset_json(
             objects_done: done.objects_done,
             quarantined: done.quarantined,
         },
+        categories: langshape_schema::user_categories::label_table(),
     };
     let path = dir.dataset_json();
     let text = doc.to_json().map_err(|e| DatasetError::State {

@@ -8,6 +8,7 @@ use clap::Subcommand;
 pub mod bench;
 pub mod benchmark_grasping;
 pub mod build;
+pub mod draft_corpus;
 pub mod eval;
 pub mod eval_scorer;
 pub mod finalize;
@@ -60,6 +61,16 @@ pub enum Command {
     K8s(k8s::Args),
     /// Work with sources.
     Source(source::Args),
+    /// Have the LLM of [language.llm] draft the corpus entries a build lacks (the words of
+    /// categories a mesh folder declares): synonyms, the best part, affordances, intentions.
+    ///
+    /// Each answer is checked against the corpus rules; what passes is appended to a corpus
+    /// folder for you to review and commit, and the build reads it from there
+    /// ([language] corpus = "FOLDER"). Answers are cached in FOLDER/.llm-cache.
+    ///
+    /// Example:  langshape draft-corpus my_objects.toml --out my_corpus
+    #[command(verbatim_doc_comment)]
+    DraftCorpus(draft_corpus::Args),
     /// Draw one observation of an object as a PNG: its cloud coloured by part, grasps as
     /// gripper outlines (green success, red failure), a part legend and an instruction.
     ///
@@ -187,6 +198,7 @@ impl Command {
             Command::Slurm(a) => slurm::run(a),
             Command::K8s(a) => k8s::run(a),
             Command::Source(a) => source::run(a),
+            Command::DraftCorpus(a) => draft_corpus::run(a),
             Command::Preview(a) => preview::run(a),
             Command::TrainGrounding(a) => train_grounding::run(a),
             Command::Eval(a) => eval::run(a),

@@ -4,7 +4,7 @@
 use langshape_geometry::SeedKey;
 use langshape_schema::ObjectRecord;
 use langshape_schema::tables::objects_to_batch;
-use langshape_source::{Annotation, SourceError};
+use langshape_source::{Annotation, ObjectSource, SizeRule, SourceError};
 use rayon::prelude::*;
 
 use super::{map_objects, quarantine};
@@ -76,21 +76,6 @@ impl Step<BuildContext> for Ingest {
             let src = &catalog.objects[i];
             let fail = |e: &SourceError| quarantine(NAME, &src.object_id, e.path().display(), e);
             let loaded = catalog.load(i).map_err(|e| fail(&e))?;
-            let [lo, hi] = input
-                .ctx
-                .manifest
-                .scale
-                .get(src.category.name)
-                .unwrap_or([0.1, 0.3]);
-            let mut rng = SeedKey {
-                build_seed: input.ctx.manifest.build.seed,
-                stage: NAME,
-                object_id: &src.object_id,
-                part: -1,
-                index: 0,
-            }
-            .rng();
-            let longest_m = rng.range(lo, hi);
             let stats = loaded.mesh.stats();
             let extent = stats.bbox.extents().into_iter().fold(0.0f64, f64::max);
             if !(extent > 0.0 && extent.is_finite()) {
@@ -101,7 +86,8 @@ impl Step<BuildContext> for Ingest {
                     "mesh has zero extent (all vertices coincide)",
                 ));
             }
-            let scale = longest_m / extent;
+            let scale = object_scale(input, src, extent)
+                .map_err(|why| quarantine(NAME, &src.object_id, src.mesh_path.display(), why))?;
             let annotated = match &loaded.annotation {
                 Annotation::Points { points, .. } => points.len(),
                 Annotation::FaceLabels(l) => l.len(),
@@ -143,7 +129,7 @@ impl Step<BuildContext> for Ingest {
                 label_agreement: None,
                 annotation_agreement: 0.0,
                 lost_parts: Vec::new(),
-                scale_source: "category_range".into(),
+                scale_source: src.size.source_name().into(),
             })
         });
         let batch = objects_to_batch(&rows).map_err(|source| DatasetError::Table {
@@ -157,5 +143,48 @@ impl Step<BuildContext> for Ingest {
             objects_done: rows.len() as u64,
             quarantined,
         })
+    }
+}
+
+/// Longest sides a kept (native or given) size may have: outside, the units are almost
+/// certainly wrong (a millimetre scan read as metres) and no gripper could hold it anyway.
+const KEPT_SIZE_RANGE_M: [f64; 2] = [0.005, 3.0];
+
+/// Mesh units to metres for one object, by its size rule: a longest side drawn from the
+/// category's range, or the mesh's own size (checked against [`KEPT_SIZE_RANGE_M`]).
+fn object_scale(input: &StepInput<'_>, src: &ObjectSource, extent: f64) -> Result<f64, String> {
+    let kept = |scale: f64| {
+        let longest_m = extent * scale;
+        let [lo, hi] = KEPT_SIZE_RANGE_M;
+        if (lo..=hi).contains(&longest_m) {
+            Ok(scale)
+        } else {
+            Err(format!(
+                "kept at its own size the mesh is {longest_m:.4} m long (outside {lo}..{hi} m): give its units with `scale` (0.001 for millimetres) in parts.toml, or draw its size from the category with size = \"category\""
+            ))
+        }
+    };
+    match src.size {
+        SizeRule::Native => kept(1.0),
+        SizeRule::Given(f) => kept(f),
+        SizeRule::CategoryRange(range) => {
+            let [lo, hi] = range
+                .or_else(|| input.ctx.manifest.scale.get(src.category.name))
+                .ok_or_else(|| {
+                    format!(
+                        "category {} has no size range: add it to the manifest's [scale]",
+                        src.category.name
+                    )
+                })?;
+            let mut rng = SeedKey {
+                build_seed: input.ctx.manifest.build.seed,
+                stage: NAME,
+                object_id: &src.object_id,
+                part: -1,
+                index: 0,
+            }
+            .rng();
+            Ok(rng.range(lo, hi) / extent)
+        }
     }
 }

@@ -34,13 +34,36 @@ fn data_err(e: impl std::fmt::Display) -> DatasetError {
     DatasetError::Incomplete(format!("language data: {e}"))
 }
 
-/// The templates and corpus a manifest asks for.
+/// The templates and corpus a manifest asks for: the embedded ones or `data_root`'s, with
+/// the user corpus (`language.corpus`) merged in.
 pub fn load_data(m: &Manifest) -> Result<LanguageData, DatasetError> {
-    match &m.language.data_root {
-        Some(root) => LanguageData::from_dir(root).map_err(data_err),
-        None => LanguageData::embedded().map_err(data_err),
-    }
+    let (files, user) = data_files(m)?;
+    LanguageData::from_files_with_user(&files, &user).map_err(data_err)
 }
+
+/// The (path, contents) of the templates and built-in corpus, and of the user corpus.
+pub fn data_files(m: &Manifest) -> Result<DataFiles, DatasetError> {
+    let files = match &m.language.data_root {
+        Some(root) => LanguageData::data_files(root)
+            .map_err(data_err)?
+            .into_iter()
+            .map(|p| {
+                let text = std::fs::read_to_string(&p).map_err(|e| DatasetError::io(&p, e))?;
+                let rel = p.strip_prefix(root).unwrap_or(&p).display().to_string();
+                Ok((rel, text))
+            })
+            .collect::<Result<_, DatasetError>>()?,
+        None => LanguageData::embedded_files(),
+    };
+    let user = match &m.language.corpus {
+        Some(dir) => LanguageData::read_user_corpus(dir).map_err(data_err)?,
+        None => Vec::new(),
+    };
+    Ok((files, user))
+}
+
+/// (templates and built-in corpus, user corpus), each as (path, contents).
+pub type DataFiles = (Vec<(String, String)>, Vec<(String, String)>);
 
 /// The LLM cache of a build folder.
 pub fn cache_dir(root: &Path) -> PathBuf {
@@ -88,7 +111,16 @@ impl Step<BuildContext> for Language {
             Some(root) => data_digest(root).unwrap_or_else(|e| format!("unreadable: {e}")),
             None => "embedded".to_string(),
         };
-        serde_json::json!({ "seed": m.build.seed, "language": m.language, "data": data })
+        let mut params =
+            serde_json::json!({ "seed": m.build.seed, "language": m.language, "data": data });
+        // The user corpus by content, so editing a word re-runs this stage; a build without
+        // one keeps the fingerprint it always had.
+        if let Some(dir) = &m.language.corpus {
+            params["corpus"] = serde_json::json!(
+                user_corpus_digest(dir).unwrap_or_else(|e| format!("unreadable: {e}"))
+            );
+        }
+        params
     }
 
     fn input_digest(&self, _ctx: &BuildContext, _shard: &Shard) -> Result<String, DatasetError> {
@@ -120,7 +152,8 @@ impl Step<BuildContext> for Language {
             m.language.sentences_per_mode,
             &objects,
         );
-        if let Some(llm) = &m.language.llm {
+        // With neither rewrite nor judge the LLM only serves `draft-corpus`.
+        if let Some(llm) = m.language.llm.as_ref().filter(|l| l.rewrite || l.judge) {
             let key = std::env::var(&llm.api_key_env).map_err(|_| {
                 DatasetError::Incomplete(format!(
                     "language.llm is configured but the environment variable {} (its API key) is not set",
@@ -199,6 +232,21 @@ pub fn embedded_digest() -> String {
     langshape_engine::writer::sha256_hex(&all)
 }
 
+/// Digest of the `.toml` files of a user corpus folder (names and contents).
+pub fn user_corpus_digest(dir: &Path) -> Result<String, DatasetError> {
+    let mut all = Vec::new();
+    for (p, text) in LanguageData::read_user_corpus(dir).map_err(data_err)? {
+        let name = Path::new(&p)
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned());
+        all.extend_from_slice(name.unwrap_or_default().as_bytes());
+        all.push(0);
+        all.extend_from_slice(langshape_engine::writer::sha256_hex(text.as_bytes()).as_bytes());
+        all.push(0);
+    }
+    Ok(langshape_engine::writer::sha256_hex(&all))
+}
+
 /// Digest of every data file under `root/templates` and `root/corpus`.
 pub fn data_digest(root: &Path) -> Result<String, DatasetError> {
     let mut all = Vec::new();
@@ -221,8 +269,9 @@ pub fn dry_run(manifest_path: &Path, out: &Path) -> Result<(), DatasetError> {
         crate::outln!("language.llm is not configured: a build sends no requests");
         return Ok(());
     };
-    let data = load_data(&m)?;
     let dir = langshape_engine::BuildDir::new(out);
+    crate::run::install_categories(&dir, &m)?;
+    let data = load_data(&m)?;
     let objects = dry_run_objects(&m, &dir)?;
     let (rows, _) = langshape_language::offline_rows(
         &data,

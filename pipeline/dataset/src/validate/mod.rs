@@ -118,6 +118,7 @@ fn committed(
 pub fn validate(root: &Path) -> Result<Report, DatasetError> {
     let dir = BuildDir::new(root);
     let manifest = read_manifest_copy(&dir)?;
+    crate::run::install_categories(&dir, &manifest)?;
     let mut report = Report::default();
     let mut v = Vec::new();
     let files = committed(&dir, manifest.build.shards, &mut v);

@@ -17,7 +17,6 @@ use langshape_grounding::GroundingModel;
 use langshape_grounding::Method;
 use langshape_grounding::MetricsReport;
 use langshape_grounding::PointHierarchy;
-use langshape_grounding::SHAPENET_PART_CLASSES;
 use langshape_grounding::ScratchTextEncoder;
 use langshape_grounding::ScratchTokenizer;
 use langshape_grounding::SegModel;
@@ -108,7 +107,9 @@ impl Net {
                     Some((_, meta)) => meta.config.clone(),
                     None => config_for(encoder.dim()),
                 };
-                let seg = SegModel::new(config, SHAPENET_PART_CLASSES, device)?;
+                // One class per part label the dataset knows: ShapeNet-part's 50 and any the
+                // source declared (the dataset is open, so its categories are installed).
+                let seg = SegModel::new(config, langshape_schema::num_labels(), device)?;
                 let mut zero = ZeroGrounding::for_seg_model(&seg, ZeroGrounding::DEFAULT_SEED)?;
                 zero.threshold = record.zero_threshold as f32;
                 Net::Zero { seg, zero, encoder }

@@ -7,10 +7,10 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use langshape_schema::{CATEGORIES, PART_NAMES, category_by_name};
 use serde::{Deserialize, Serialize};
 
 use crate::LanguageError;
+use crate::corpus::{Corpus, CorpusFiles, MissingWords, parse_corpus};
 use crate::modes::Mode;
 use crate::text::{normalize, plural};
 
@@ -138,53 +138,6 @@ struct TemplateFile {
     template: Vec<Template>,
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct CategoryEntry {
-    name: String,
-    synonyms: Vec<String>,
-    hyponyms: Vec<String>,
-    one_best_part: String,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct CategoriesFile {
-    category: Vec<CategoryEntry>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct PartEntry {
-    name: String,
-    synonyms: Vec<String>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct PartsFile {
-    part: Vec<PartEntry>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct AffordanceEntry {
-    category: String,
-    part: String,
-    #[serde(default)]
-    many: bool,
-    #[serde(default)]
-    synonyms: Vec<String>,
-    affordances: Vec<String>,
-    intentions: Vec<String>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct AffordancesFile {
-    entry: Vec<AffordanceEntry>,
-}
-
 /// The words for one category.
 #[derive(Debug, Clone)]
 pub struct CategoryWords {
@@ -209,6 +162,8 @@ pub struct PartWords {
     pub affordances: Vec<String>,
     /// First-person clauses ("I want to ...") of why one would grasp it.
     pub intentions: Vec<String>,
+    /// The `affordances.toml` the entry comes from (built-in or a user corpus's), for errors.
+    pub file: String,
 }
 
 /// Templates and corpus, validated.
@@ -226,7 +181,11 @@ pub struct LanguageData {
     pub all_part_vocab: Vec<String>,
 }
 
-fn bad(file: &str, entry: impl Into<String>, problem: impl Into<String>) -> LanguageError {
+pub(crate) fn bad(
+    file: &str,
+    entry: impl Into<String>,
+    problem: impl Into<String>,
+) -> LanguageError {
     LanguageError::Data {
         file: file.to_string(),
         entry: entry.into(),
@@ -234,11 +193,14 @@ fn bad(file: &str, entry: impl Into<String>, problem: impl Into<String>) -> Lang
     }
 }
 
-fn parse<T: serde::de::DeserializeOwned>(file: &str, text: &str) -> Result<T, LanguageError> {
+pub(crate) fn parse<T: serde::de::DeserializeOwned>(
+    file: &str,
+    text: &str,
+) -> Result<T, LanguageError> {
     toml::from_str(text).map_err(|e| bad(file, "(file)", e.to_string()))
 }
 
-fn vocab_of(forms: &[String]) -> Vec<String> {
+pub(crate) fn vocab_of(forms: &[String]) -> Vec<String> {
     let mut v: BTreeSet<String> = BTreeSet::new();
     for f in forms {
         let n = normalize(f);
@@ -250,7 +212,7 @@ fn vocab_of(forms: &[String]) -> Vec<String> {
     v
 }
 
-fn check_word(file: &str, entry: &str, w: &str) -> Result<(), LanguageError> {
+pub(crate) fn check_word(file: &str, entry: &str, w: &str) -> Result<(), LanguageError> {
     if w.trim().is_empty() || w != w.trim() || w.contains("  ") || w.chars().any(char::is_control) {
         return Err(bad(
             file,
@@ -267,11 +229,7 @@ fn check_word(file: &str, entry: &str, w: &str) -> Result<(), LanguageError> {
 impl LanguageData {
     /// The data embedded in the binary.
     pub fn embedded() -> Result<Self, LanguageError> {
-        let files: Vec<(String, String)> = EMBEDDED
-            .iter()
-            .map(|(p, t)| ((*p).to_string(), (*t).to_string()))
-            .collect();
-        Self::from_files(&files)
+        Self::from_files(&Self::embedded_files())
     }
 
     /// The `.toml` files under `root/templates` and `root/corpus`, sorted by path.
@@ -316,36 +274,116 @@ impl LanguageData {
     /// Parses and validates (path, contents) pairs: `corpus/{categories,parts,affordances}.toml`
     /// and any number of `templates/*.toml`. Errors name the file and the entry.
     pub fn from_files(files: &[(String, String)]) -> Result<Self, LanguageError> {
-        let (cat_file, cat_text) = find_file(files, "corpus/categories.toml")?;
-        let (part_file, part_text) = find_file(files, "corpus/parts.toml")?;
-        let (aff_file, aff_text) = find_file(files, "corpus/affordances.toml")?;
+        Self::from_files_with_user(files, &[])
+    }
 
-        let part_syn = parse_part_synonyms(part_file, part_text)?;
-        let categories = parse_categories(cat_file, cat_text)?;
-        let all_object_vocab = {
-            let forms: Vec<String> = categories.values().flat_map(|c| c.forms.clone()).collect();
-            vocab_of(&forms)
-        };
-        let parts = parse_affordances(aff_file, aff_text, &part_syn, &all_object_vocab)?;
+    /// [`LanguageData::from_files`] with a user corpus merged in: `user` holds any of
+    /// `categories.toml`, `parts.toml`, `affordances.toml` (see [`crate::corpus`]).
+    pub fn from_files_with_user(
+        files: &[(String, String)],
+        user: &[(String, String)],
+    ) -> Result<Self, LanguageError> {
+        let corpus = Self::corpus(files, user)?;
+        corpus.check_coverage()?;
         let all_part_vocab = {
-            let forms: Vec<String> = parts.values().flat_map(|p| p.forms.clone()).collect();
+            let forms: Vec<String> = corpus
+                .parts
+                .values()
+                .flat_map(|p| p.forms.clone())
+                .collect();
             vocab_of(&forms)
         };
         let mut data = LanguageData {
             templates: Vec::new(),
-            categories,
-            parts,
-            all_object_vocab,
+            categories: corpus.categories,
+            parts: corpus.parts,
+            all_object_vocab: corpus.all_object_vocab,
             all_part_vocab,
         };
-        data.check_purposes(aff_file)?;
+        data.check_purposes()?;
         data.add_templates(files)?;
         data.check_template_coverage()?;
         Ok(data)
     }
 
+    /// What the corpus of `files` with `user` merged in lacks for the categories this
+    /// process knows (every other rule is checked as for a build).
+    pub fn missing_words(
+        files: &[(String, String)],
+        user: &[(String, String)],
+    ) -> Result<MissingWords, LanguageError> {
+        Ok(Self::corpus(files, user)?.missing())
+    }
+
+    /// The object and part vocabularies (normalized, with plurals) of the corpus of `files`
+    /// with `user` merged in, without the coverage checks: what drafted phrases must avoid.
+    pub fn vocabularies(
+        files: &[(String, String)],
+        user: &[(String, String)],
+    ) -> Result<(Vec<String>, Vec<String>), LanguageError> {
+        let corpus = Self::corpus(files, user)?;
+        let mut part_forms: Vec<String> = corpus
+            .parts
+            .values()
+            .flat_map(|p| p.forms.clone())
+            .collect();
+        part_forms.extend(langshape_schema::part_names().iter().map(|p| p.to_string()));
+        Ok((corpus.all_object_vocab, vocab_of(&part_forms)))
+    }
+
+    fn corpus(
+        files: &[(String, String)],
+        user: &[(String, String)],
+    ) -> Result<Corpus, LanguageError> {
+        let builtin = CorpusFiles {
+            categories: Some(find_file(files, "corpus/categories.toml")?),
+            parts: Some(find_file(files, "corpus/parts.toml")?),
+            affordances: Some(find_file(files, "corpus/affordances.toml")?),
+        };
+        parse_corpus(&builtin, &CorpusFiles::pick(user)?)
+    }
+
+    /// The embedded files, as (path, contents).
+    pub fn embedded_files() -> Vec<(String, String)> {
+        EMBEDDED
+            .iter()
+            .map(|(p, t)| ((*p).to_string(), (*t).to_string()))
+            .collect()
+    }
+
+    /// The `.toml` files of a user corpus folder, as (path, contents), sorted by path.
+    pub fn read_user_corpus(dir: &Path) -> Result<Vec<(String, String)>, LanguageError> {
+        let rd = std::fs::read_dir(dir).map_err(|e| LanguageError::Io {
+            path: dir.to_path_buf(),
+            source: e,
+        })?;
+        let mut paths = Vec::new();
+        for e in rd {
+            let p = e
+                .map_err(|e| LanguageError::Io {
+                    path: dir.to_path_buf(),
+                    source: e,
+                })?
+                .path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                paths.push(p);
+            }
+        }
+        paths.sort();
+        paths
+            .into_iter()
+            .map(|p| {
+                let text = std::fs::read_to_string(&p).map_err(|e| LanguageError::Io {
+                    path: p.clone(),
+                    source: e,
+                })?;
+                Ok((p.display().to_string(), text))
+            })
+            .collect()
+    }
+
     /// Affordances and intentions serve every mode, so they may name no object or part.
-    fn check_purposes(&self, aff_file: &str) -> Result<(), LanguageError> {
+    fn check_purposes(&self) -> Result<(), LanguageError> {
         for ((c, p), w) in &self.parts {
             for phrase in w.affordances.iter().chain(&w.intentions) {
                 let n = normalize(phrase);
@@ -353,7 +391,7 @@ impl LanguageData {
                     .or_else(|| crate::text::find_any(&n, &self.all_part_vocab));
                 if let Some(h) = hit {
                     return Err(bad(
-                        aff_file,
+                        &w.file,
                         format!("entry ({c}, {p})"),
                         format!("`{phrase}` names `{h}`, an object or part word"),
                     ));
@@ -503,212 +541,4 @@ fn find_file<'f>(
         .find(|(p, _)| p.replace('\\', "/").ends_with(name))
         .map(|(p, t)| (p.as_str(), t.as_str()))
         .ok_or_else(|| bad(name, "(file)", "is missing"))
-}
-
-/// `corpus/parts.toml`: exactly the 35 part names of the schema, each with its synonyms.
-fn parse_part_synonyms(
-    part_file: &str,
-    part_text: &str,
-) -> Result<BTreeMap<String, Vec<String>>, LanguageError> {
-    let parts_file: PartsFile = parse(part_file, part_text)?;
-    let mut part_syn: BTreeMap<String, Vec<String>> = BTreeMap::new();
-    for p in parts_file.part {
-        let entry = format!("part `{}`", p.name);
-        if !PART_NAMES.contains(&p.name.as_str()) {
-            return Err(bad(part_file, entry, "is not one of the 35 part names"));
-        }
-        for w in &p.synonyms {
-            check_word(part_file, &entry, w)?;
-        }
-        if part_syn.insert(p.name.clone(), p.synonyms).is_some() {
-            return Err(bad(part_file, entry, "is listed twice"));
-        }
-    }
-    if let Some(missing) = PART_NAMES.iter().find(|n| !part_syn.contains_key(**n)) {
-        return Err(bad(part_file, format!("part `{missing}`"), "is missing"));
-    }
-    Ok(part_syn)
-}
-
-/// `corpus/categories.toml`: exactly the 16 categories, each best part one of its own.
-fn parse_categories(
-    cat_file: &str,
-    cat_text: &str,
-) -> Result<BTreeMap<String, CategoryWords>, LanguageError> {
-    let cats_file: CategoriesFile = parse(cat_file, cat_text)?;
-    let mut categories = BTreeMap::new();
-    for c in cats_file.category {
-        let entry = format!("category `{}`", c.name);
-        let Some(schema) = category_by_name(&c.name).filter(|s| s.name == c.name) else {
-            return Err(bad(cat_file, entry, "is not one of the 16 categories"));
-        };
-        if !schema.parts.contains(&c.one_best_part.as_str()) {
-            return Err(bad(
-                cat_file,
-                entry,
-                format!(
-                    "one_best_part `{}` is not a part of it ({})",
-                    c.one_best_part,
-                    schema.parts.join(", ")
-                ),
-            ));
-        }
-        let mut forms = vec![c.name.clone()];
-        for w in c.synonyms.iter().chain(&c.hyponyms) {
-            check_word(cat_file, &entry, w)?;
-            if !forms.contains(w) {
-                forms.push(w.clone());
-            }
-        }
-        let words = CategoryWords {
-            vocab: vocab_of(&forms),
-            forms,
-            one_best_part: c.one_best_part,
-        };
-        if categories.insert(c.name.clone(), words).is_some() {
-            return Err(bad(cat_file, entry, "is listed twice"));
-        }
-    }
-    if let Some(missing) = CATEGORIES.iter().find(|c| !categories.contains_key(c.name)) {
-        return Err(bad(
-            cat_file,
-            format!("category `{}`", missing.name),
-            "is missing",
-        ));
-    }
-    Ok(categories)
-}
-
-/// `corpus/affordances.toml`: one entry per (category, part name) of the schema.
-fn parse_affordances(
-    aff_file: &str,
-    aff_text: &str,
-    part_syn: &BTreeMap<String, Vec<String>>,
-    all_object_vocab: &[String],
-) -> Result<BTreeMap<(String, String), PartWords>, LanguageError> {
-    let aff: AffordancesFile = parse(aff_file, aff_text)?;
-    let mut parts = BTreeMap::new();
-    for e in aff.entry {
-        let entry = format!("entry ({}, {})", e.category, e.part);
-        let key = (e.category.clone(), e.part.clone());
-        let words = part_words(aff_file, &entry, e, part_syn, all_object_vocab)?;
-        if parts.insert(key, words).is_some() {
-            return Err(bad(aff_file, entry, "is listed twice"));
-        }
-    }
-    for c in &CATEGORIES {
-        for p in c.parts {
-            if !parts.contains_key(&(c.name.to_string(), (*p).to_string())) {
-                return Err(bad(
-                    aff_file,
-                    format!("entry ({}, {p})", c.name),
-                    "is missing",
-                ));
-            }
-        }
-    }
-    Ok(parts)
-}
-
-/// The words of one affordance entry: its part's name and synonyms (from `parts.toml` and
-/// the entry), none containing an object word, and at least two well-formed affordances and
-/// intentions.
-fn part_words(
-    aff_file: &str,
-    entry: &str,
-    e: AffordanceEntry,
-    part_syn: &BTreeMap<String, Vec<String>>,
-    all_object_vocab: &[String],
-) -> Result<PartWords, LanguageError> {
-    let Some(schema) = category_by_name(&e.category).filter(|s| s.name == e.category) else {
-        return Err(bad(aff_file, entry, "names an unknown category"));
-    };
-    if !schema.parts.contains(&e.part.as_str()) {
-        return Err(bad(
-            aff_file,
-            entry,
-            format!(
-                "`{}` is not a part of {} ({})",
-                e.part,
-                e.category,
-                schema.parts.join(", ")
-            ),
-        ));
-    }
-    let mut forms = vec![e.part.clone()];
-    for w in part_syn
-        .get(&e.part)
-        .into_iter()
-        .flatten()
-        .chain(&e.synonyms)
-    {
-        check_word(aff_file, entry, w)?;
-        if !forms.contains(w) {
-            forms.push(w.clone());
-        }
-    }
-    // A part synonym that contains an object word would leak the object in the
-    // modes that hide it; the schema's own part names are exempt (the earphone's
-    // `earphone`), the generator then picks another form.
-    for w in forms.iter().skip(1) {
-        if let Some(o) = crate::text::find_any(&normalize(w), all_object_vocab) {
-            return Err(bad(
-                aff_file,
-                entry,
-                format!("part word `{w}` contains the object word `{o}`"),
-            ));
-        }
-    }
-    if e.affordances.len() < 2 || e.intentions.len() < 2 {
-        return Err(bad(
-            aff_file,
-            entry,
-            "needs at least 2 affordances and 2 intentions",
-        ));
-    }
-    for a in &e.affordances {
-        check_phrase(aff_file, entry, a, false)?;
-    }
-    for i in &e.intentions {
-        check_phrase(aff_file, entry, i, true)?;
-    }
-    Ok(PartWords {
-        vocab: vocab_of(&forms),
-        forms,
-        many: e.many,
-        affordances: e.affordances,
-        intentions: e.intentions,
-    })
-}
-
-fn check_phrase(file: &str, entry: &str, p: &str, intention: bool) -> Result<(), LanguageError> {
-    if p.trim().is_empty() || p != p.trim() || p.contains("  ") || p.chars().any(char::is_control) {
-        return Err(bad(file, entry, format!("`{p}` is empty or badly spaced")));
-    }
-    if p.ends_with(['.', '?', '!', ',', ';']) || p.contains(['{', '}']) {
-        return Err(bad(
-            file,
-            entry,
-            format!("`{p}` ends in punctuation or has braces"),
-        ));
-    }
-    if intention {
-        if !(p.starts_with("I ") || p.starts_with("I'")) {
-            return Err(bad(
-                file,
-                entry,
-                format!("intention `{p}` must start with `I`"),
-            ));
-        }
-    } else if !p.starts_with(|c: char| c.is_ascii_lowercase()) {
-        return Err(bad(
-            file,
-            entry,
-            format!("affordance `{p}` must start with a lower-case verb"),
-        ));
-    }
-    if let Some(problem) = crate::text::surface_problem(p) {
-        return Err(bad(file, entry, format!("`{p}` {problem}")));
-    }
-    Ok(())
 }

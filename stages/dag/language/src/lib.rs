@@ -7,7 +7,9 @@
 
 #![warn(missing_docs)]
 
+pub mod corpus;
 pub mod data;
+pub mod draft;
 pub mod generate;
 pub mod llm;
 pub mod modes;
@@ -21,6 +23,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use langshape_schema::language::LanguageRecord;
 use serde::Serialize;
 
+pub use corpus::MissingWords;
 pub use data::{Kind, LanguageData, Slot, Template};
 pub use generate::Sentence;
 pub use llm::{Answer, LlmClient, LlmError, Shared, payload_hash};

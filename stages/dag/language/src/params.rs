@@ -14,6 +14,11 @@ pub struct LanguageParams {
     /// A folder holding `templates/` and `corpus/` to use instead of the copies embedded in
     /// the binary; absolute, or relative to the working directory of the build.
     pub data_root: Option<PathBuf>,
+    /// A user corpus merged into the built-in one: a folder with any of `categories.toml`,
+    /// `parts.toml`, `affordances.toml` in the format of `corpus/` (words for categories a
+    /// source declares, or more entries); relative to the manifest's folder.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub corpus: Option<PathBuf>,
     /// The LLM backend; offline generation only when absent.
     pub llm: Option<LlmParams>,
 }
@@ -23,6 +28,7 @@ impl Default for LanguageParams {
         Self {
             sentences_per_mode: 2,
             data_root: None,
+            corpus: None,
             llm: None,
         }
     }
@@ -55,7 +61,9 @@ pub struct LlmParams {
     pub temperature: f64,
     /// Rewrite each filled template into fluent, varied wording.
     pub rewrite: bool,
-    /// Ask the model which part each final sentence refers to and record agreement.
+    /// Ask the model which part each final sentence refers to and record agreement. With
+    /// neither `rewrite` nor `judge`, a build sends nothing: the LLM only serves
+    /// `langshape draft-corpus`.
     pub judge: bool,
 }
 
@@ -138,9 +146,6 @@ impl LanguageParams {
             }
             if !(0.0..=2.0).contains(&l.temperature) {
                 return Err(err("llm.temperature", "must be between 0 and 2"));
-            }
-            if !l.rewrite && !l.judge {
-                return Err(err("llm", "enables neither `rewrite` nor `judge`"));
             }
         }
         Ok(())

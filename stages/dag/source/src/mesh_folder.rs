@@ -23,6 +23,18 @@
 //! backrest = "back"
 //! cushion = "seat"
 //! legs = "leg"
+//!
+//! # A category beyond ShapeNet-part's 16 (optional, any number): its parts in label order,
+//! # optionally its object-id prefix (the name by default) and its size range.
+//! [categories.hammer]
+//! parts = ["head", "handle"]
+//! size_m = [0.25, 0.35]   # longest side, metres; needed unless its entries keep their size
+//!
+//! # A metric scan keeps its own size (`native`: OBJ units are metres), or a given scale
+//! # (`scale = 0.001` for millimetres); by default the size is drawn from the category range.
+//! [objects.ycb_hammer]
+//! category = "hammer"
+//! size = "native"
 //! ```
 //!
 //! Rules, checked strictly (every error names `parts.toml` and the key at fault):
@@ -39,12 +51,19 @@
 //!   default serves files with different groups;
 //! - an `[objects.<name>]` entry without `ROOT/<name>.obj` is an error, an OBJ with neither its
 //!   own entry nor `[default]` is a scan issue;
-//! - faces before any `g`/`o` line are in tobj's group `unnamed_object`.
+//! - faces before any `g`/`o` line are in tobj's group `unnamed_object`;
+//! - declared categories get labels after ShapeNet-part's 0..49 (see
+//!   [`langshape_schema::user_categories`]); their names and synsets may not reuse a built-in
+//!   one; a declared category's entries need `size_m` unless they keep their size;
+//! - `size` is `category` (the default) or `native`; `scale` (mesh units to metres) may stand
+//!   with `native` or alone.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use langshape_schema::{Category, PART_NAMES, category_by_name, category_by_synset};
+use langshape_schema::{
+    Category, CategoryDecl, category_by_name, category_by_synset, part_names, user_categories,
+};
 use serde::Deserialize;
 
 use crate::error::{SourceError, check_model_id, read_file};
@@ -60,6 +79,16 @@ struct SidecarFile {
     default: Option<EntryFile>,
     #[serde(default)]
     objects: BTreeMap<String, EntryFile>,
+    #[serde(default)]
+    categories: BTreeMap<String, CategoryFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CategoryFile {
+    parts: Vec<String>,
+    synset: Option<String>,
+    size_m: Option<[f64; 2]>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -70,6 +99,31 @@ struct EntryFile {
     groups: BTreeMap<String, String>,
     unlabelled: Option<String>,
     split: Option<String>,
+    size: Option<String>,
+    scale: Option<f64>,
+}
+
+/// How an object's metric size is chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SizeRule {
+    /// The longest side is drawn from a range: the side-car's `size_m` for a declared
+    /// category, the manifest's `[scale]` for a built-in one (`None`).
+    CategoryRange(Option<[f64; 2]>),
+    /// The mesh's units are metres: scale 1.
+    Native,
+    /// Mesh units times this factor are metres.
+    Given(f64),
+}
+
+impl SizeRule {
+    /// The `scale_source` column's value.
+    pub fn source_name(&self) -> &'static str {
+        match self {
+            SizeRule::CategoryRange(_) => "category_range",
+            SizeRule::Native => "native",
+            SizeRule::Given(_) => "given",
+        }
+    }
 }
 
 /// The resolved group -> GLOBAL label mapping of one side-car entry.
@@ -91,6 +145,7 @@ struct Entry {
     category: &'static Category,
     map: PartMap,
     split: Option<String>,
+    size: SizeRule,
 }
 
 /// `objects.<name>` with the name quoted when TOML needs it.
@@ -123,11 +178,99 @@ pub fn part_label(category: &Category, part: &str) -> Option<u8> {
         .map(|i| category.first_label + i as u8)
 }
 
+/// The size rule of one entry (`size`, `scale`, and the category's `size_m`).
+fn size_rule(
+    sidecar: &Path,
+    key: &str,
+    category: &Category,
+    entry: &EntryFile,
+    sizes: &BTreeMap<String, [f64; 2]>,
+) -> Result<SizeRule, SourceError> {
+    if let Some(f) = entry.scale
+        && !(f.is_finite() && f > 0.0 && f <= 1000.0)
+    {
+        return Err(sidecar_err(
+            sidecar,
+            format!("{key}.scale"),
+            format!("must be a factor from mesh units to metres in (0, 1000], got {f}"),
+        ));
+    }
+    match (entry.size.as_deref(), entry.scale) {
+        (None | Some("native"), Some(f)) => Ok(SizeRule::Given(f)),
+        (Some("native"), None) => Ok(SizeRule::Native),
+        (Some("category"), Some(_)) => Err(sidecar_err(
+            sidecar,
+            format!("{key}.scale"),
+            "a given scale keeps the mesh's size; leave out size = \"category\" or the scale"
+                .into(),
+        )),
+        (None | Some("category"), None) => {
+            if category.is_builtin() {
+                return Ok(SizeRule::CategoryRange(None));
+            }
+            match sizes.get(category.name) {
+                Some(r) => Ok(SizeRule::CategoryRange(Some(*r))),
+                None => Err(sidecar_err(
+                    sidecar,
+                    format!("{key}.size"),
+                    format!(
+                        "{c} is a declared category without a size range: add size_m = [min, max] to [categories.{c}], or keep the meshes' own size with size = \"native\"",
+                        c = category.name
+                    ),
+                )),
+            }
+        }
+        (Some(other), _) => Err(sidecar_err(
+            sidecar,
+            format!("{key}.size"),
+            format!("`{other}` is not `category` or `native`"),
+        )),
+    }
+}
+
+/// Installs the side-car's `[categories]` for this process and returns their size ranges.
+fn declare_categories(
+    sidecar: &Path,
+    categories: BTreeMap<String, CategoryFile>,
+) -> Result<BTreeMap<String, [f64; 2]>, SourceError> {
+    let mut decls = Vec::with_capacity(categories.len());
+    let mut sizes = BTreeMap::new();
+    for (name, c) in categories {
+        let key = format!("categories.{name:?}");
+        if let Some([lo, hi]) = c.size_m
+            && !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi && hi <= 10.0)
+        {
+            return Err(sidecar_err(
+                sidecar,
+                format!("{key}.size_m"),
+                format!("must be [min, max] metres with 0 < min <= max <= 10, got [{lo}, {hi}]"),
+            ));
+        }
+        let decl = CategoryDecl {
+            synset: c
+                .synset
+                .unwrap_or_else(|| user_categories::default_synset(&name)),
+            parts: c.parts,
+            name: name.clone(),
+        };
+        decl.check()
+            .map_err(|e| sidecar_err(sidecar, key.clone(), e.to_string()))?;
+        if let Some(r) = c.size_m {
+            sizes.insert(name, r);
+        }
+        decls.push(decl);
+    }
+    user_categories::install(&decls)
+        .map_err(|e| sidecar_err(sidecar, "categories".into(), e.to_string()))?;
+    Ok(sizes)
+}
+
 fn resolve(
     sidecar: &Path,
     key: String,
     entry: EntryFile,
     require_listed_groups: bool,
+    sizes: &BTreeMap<String, [f64; 2]>,
 ) -> Result<Entry, SourceError> {
     let category = category_by_name(&entry.category)
         .or_else(|| category_by_synset(&entry.category))
@@ -136,15 +279,15 @@ fn resolve(
                 sidecar,
                 format!("{key}.category"),
                 format!(
-                    "`{}` is not a ShapeNet-part category (use a name such as `mug` or a synset)",
-                    entry.category
+                    "`{c}` is neither a ShapeNet-part category (a name such as `mug` or a synset) nor declared here; declare it with [categories.{c}] parts = [...]",
+                    c = entry.category
                 ),
             )
         })?;
     let part = |k: String, name: &str| {
         part_label(category, name).ok_or_else(|| {
             let parts = category.parts.join(", ");
-            let reason = if PART_NAMES.contains(&name) {
+            let reason = if part_names().contains(&name) {
                 format!(
                     "`{name}` is not a part of {} (its parts: {parts})",
                     category.name
@@ -179,8 +322,10 @@ fn resolve(
             format!("`{s}` is not one of train, val, test"),
         ));
     }
+    let size = size_rule(sidecar, &key, category, &entry, sizes)?;
     Ok(Entry {
         category,
+        size,
         map: PartMap {
             sidecar: sidecar.to_path_buf(),
             key,
@@ -189,6 +334,33 @@ fn resolve(
             require_listed_groups,
         },
         split: entry.split,
+    })
+}
+
+/// Reads `ROOT/parts.toml` and installs its `[categories]` for this process (what a scan
+/// does first), for readers of a build that do not scan its objects.
+pub fn install_declared_categories(root: &Path) -> Result<(), SourceError> {
+    let sidecar = root.join(SIDECAR_FILE);
+    let file = read_sidecar(&sidecar)?;
+    declare_categories(&sidecar, file.categories).map(|_| ())
+}
+
+fn read_sidecar(sidecar: &Path) -> Result<SidecarFile, SourceError> {
+    let bytes = read_file(
+        sidecar,
+        "side-car",
+        "a mesh folder needs parts.toml naming each OBJ's category and parts \
+         (see the langshape_source::mesh_folder documentation)",
+    )?;
+    let text = String::from_utf8(bytes).map_err(|_| SourceError::BadSidecar {
+        path: sidecar.to_path_buf(),
+        key: None,
+        reason: "not UTF-8 text".to_string(),
+    })?;
+    toml::from_str(&text).map_err(|e| SourceError::BadSidecar {
+        path: sidecar.to_path_buf(),
+        key: None,
+        reason: e.to_string().trim_end().to_string(),
     })
 }
 
@@ -202,29 +374,15 @@ pub fn scan_mesh_folder(root: &Path) -> Result<Scan, SourceError> {
         });
     }
     let sidecar = root.join(SIDECAR_FILE);
-    let bytes = read_file(
-        &sidecar,
-        "side-car",
-        "a mesh folder needs parts.toml naming each OBJ's category and parts \
-         (see the langshape_source::mesh_folder documentation)",
-    )?;
-    let text = String::from_utf8(bytes).map_err(|_| SourceError::BadSidecar {
-        path: sidecar.clone(),
-        key: None,
-        reason: "not UTF-8 text".to_string(),
-    })?;
-    let file: SidecarFile = toml::from_str(&text).map_err(|e| SourceError::BadSidecar {
-        path: sidecar.clone(),
-        key: None,
-        reason: e.to_string().trim_end().to_string(),
-    })?;
+    let file = read_sidecar(&sidecar)?;
+    let sizes = declare_categories(&sidecar, file.categories)?;
     let default = file
         .default
-        .map(|e| resolve(&sidecar, "default".to_string(), e, false))
+        .map(|e| resolve(&sidecar, "default".to_string(), e, false, &sizes))
         .transpose()?;
     let mut entries = BTreeMap::new();
     for (name, e) in file.objects {
-        let entry = resolve(&sidecar, object_key(&name), e, true)?;
+        let entry = resolve(&sidecar, object_key(&name), e, true, &sizes)?;
         entries.insert(name, entry);
     }
 
@@ -323,6 +481,7 @@ pub fn scan_mesh_folder(root: &Path) -> Result<Scan, SourceError> {
             kind: SourceKind::MeshFolder,
             ground_truth_path: None,
             part_map: Some(entry.map.clone()),
+            size: entry.size,
         });
     }
     Ok(out.finish())
@@ -420,6 +579,79 @@ mod tests {
         // The default maps nothing but `body`; the rest is `unlabelled`.
         let got = load(&s.objects[1], &ReadOptions::default()).unwrap();
         assert_eq!(got.annotation, Annotation::FaceLabels(vec![37, 37, 37, 37]));
+    }
+
+    /// The one set of declared categories this test process installs (a process holds one).
+    const DECLARED: &str = "[categories.hammer]\nparts = [\"head\", \"handle\"]\nsize_m = [0.25, 0.35]\n\
+        [categories.spoon]\nparts = [\"bowl\", \"handle\"]\n";
+
+    #[test]
+    fn declared_categories_and_sizes_resolve() {
+        let hammer = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\ng head\nf 1 2 3\ng grip\nf 1 2 4\n";
+        let dir = folder(
+            &format!(
+                "{DECLARED}[objects.h]\ncategory = \"hammer\"\n[objects.h.groups]\ngrip = \"handle\"\n\
+                 [objects.s]\ncategory = \"spoon\"\nsize = \"native\"\n\
+                 [objects.m]\ncategory = \"mug\"\nscale = 0.001\n"
+            ),
+            &[("h.obj", hammer), ("s.obj", MUG), ("m.obj", MUG)],
+        );
+        let s = scan_mesh_folder(dir.path()).unwrap();
+        let by: BTreeMap<&str, &ObjectSource> =
+            s.objects.iter().map(|o| (o.model_id.as_str(), o)).collect();
+        assert_eq!(by["h"].object_id, "hammer/h");
+        assert_eq!(by["h"].size, SizeRule::CategoryRange(Some([0.25, 0.35])));
+        assert_eq!(by["s"].size, SizeRule::Native);
+        assert_eq!(by["m"].size, SizeRule::Given(0.001));
+        let got = load(by["h"], &ReadOptions::default()).unwrap();
+        assert_eq!(got.annotation, Annotation::FaceLabels(vec![50, 51]));
+    }
+
+    #[test]
+    fn bad_declarations_and_sizes_are_named() {
+        let cases = [
+            (
+                "[categories.mug]\nparts = [\"x\"]\n",
+                "categories.\"mug\"",
+                "built-in",
+            ),
+            (
+                "[categories.hammer]\nparts = [\"head\"]\nsize_m = [0.3, 0.1]\n",
+                "size_m",
+                "0 < min <= max",
+            ),
+            (
+                &format!("{DECLARED}[default]\ncategory = \"spoon\"\n"),
+                "default.size",
+                "size_m = [min, max]",
+            ),
+            (
+                &format!("{DECLARED}[default]\ncategory = \"hammer\"\nsize = \"huge\"\n"),
+                "default.size",
+                "`huge`",
+            ),
+            (
+                &format!(
+                    "{DECLARED}[default]\ncategory = \"mug\"\nsize = \"category\"\nscale = 2.0\n"
+                ),
+                "default.scale",
+                "keeps the mesh's size",
+            ),
+            (
+                &format!("{DECLARED}[default]\ncategory = \"hammer\"\nscale = -1.0\n"),
+                "default.scale",
+                "(0, 1000]",
+            ),
+            (
+                "[default]\ncategory = \"wrench\"\n",
+                "default.category",
+                "[categories.wrench]",
+            ),
+        ];
+        for (text, key, want) in cases {
+            let e = sidecar_error(text).to_string();
+            assert!(e.contains(key) && e.contains(want), "{text}: {e}");
+        }
     }
 
     #[test]

@@ -30,7 +30,7 @@ use langshape_geometry::mesh::CleanReport;
 use langshape_schema::{CATEGORIES, Category, category_by_name, category_by_synset};
 
 use crate::error::{SourceError, check_model_id, read_file};
-use crate::mesh_folder::{self, PartMap};
+use crate::mesh_folder::{self, PartMap, SizeRule};
 use crate::obj::{ObjMesh, ReadOptions, read_obj};
 use crate::text;
 
@@ -105,6 +105,8 @@ pub struct ObjectSource {
     pub ground_truth_path: Option<PathBuf>,
     /// Group -> label mapping (mesh folders only).
     pub part_map: Option<PartMap>,
+    /// How the object's metric size is chosen (a mesh folder may keep the mesh's own).
+    pub size: SizeRule,
 }
 
 impl ObjectSource {
@@ -483,6 +485,7 @@ impl ObjectScan<'_> {
             },
             ground_truth_path,
             part_map: None,
+            size: SizeRule::CategoryRange(None),
         });
     }
 }

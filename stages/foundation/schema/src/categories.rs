@@ -1,5 +1,6 @@
-//! The 16 ShapeNet-part categories, their synsets and global part labels (0..49), and the 35
-//! part names those labels merge into for language.
+//! The 16 ShapeNet-part categories, their synsets and global part labels (0..49), the 35
+//! part names those labels merge into for language, and the lookups that also see the
+//! categories a source declared.
 
 /// One ShapeNet-part category.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -202,22 +203,57 @@ pub const PART_NAMES: [&str; 35] = [
     "drawer",
 ];
 
+/// Every category this process knows: the 16 built-in ones, then those a source declared
+/// (see [`crate::user_categories`]), in label order.
+pub fn categories() -> impl Iterator<Item = &'static Category> {
+    CATEGORIES
+        .iter()
+        .chain(crate::user_categories::installed().iter())
+}
+
+/// Part labels in use: 50 plus the parts of the declared categories.
+pub fn num_labels() -> usize {
+    categories().map(Category::num_parts).sum()
+}
+
+/// Every part name: the 35 of ShapeNet-part, then the new names of declared categories in
+/// label order.
+pub fn part_names() -> Vec<&'static str> {
+    let mut names: Vec<&'static str> = PART_NAMES.to_vec();
+    for c in crate::user_categories::installed() {
+        for p in c.parts {
+            if !names.contains(p) {
+                names.push(p);
+            }
+        }
+    }
+    names
+}
+
+impl Category {
+    /// Whether this is one of ShapeNet-part's 16 categories (labels 0..49).
+    pub fn is_builtin(&self) -> bool {
+        (self.first_label as usize) < PART_LABELS_BUILTIN
+    }
+}
+
+/// ShapeNet-part's label count.
+pub const PART_LABELS_BUILTIN: usize = 50;
+
 /// The category with this name: its lower-case [`Category::name`] in any case, or its exact
 /// [`Category::shapenet_name`].
 pub fn category_by_name(name: &str) -> Option<&'static Category> {
-    CATEGORIES
-        .iter()
-        .find(|c| c.name.eq_ignore_ascii_case(name) || c.shapenet_name == name)
+    categories().find(|c| c.name.eq_ignore_ascii_case(name) || c.shapenet_name == name)
 }
 
-/// The category of a ShapeNet synset id.
+/// The category of a ShapeNet synset id (or a declared category's synset).
 pub fn category_by_synset(synset: &str) -> Option<&'static Category> {
-    CATEGORIES.iter().find(|c| c.synset == synset)
+    categories().find(|c| c.synset == synset)
 }
 
 /// The category owning a global label.
 pub fn category_of_label(global: u8) -> Option<&'static Category> {
-    CATEGORIES.iter().find(|c| c.local_label(global).is_some())
+    categories().find(|c| c.local_label(global).is_some())
 }
 
 #[cfg(test)]

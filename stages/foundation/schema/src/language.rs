@@ -19,7 +19,7 @@ pub struct LanguageRecord {
     pub category: String,
     /// Global part label (0..49) the sentence refers to.
     pub part_label: u8,
-    /// One of the 35 part names.
+    /// One of the 35 part names (or a part name of a declared category).
     pub part_name: String,
     /// `<object_id>:<part_label>:<mode>:<k>`, unique in the dataset.
     pub sentence_id: String,

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 pub struct PartStats {
     /// Global part label (0..49).
     pub part_label: u8,
-    /// One of the 35 part names.
+    /// One of the 35 part names (or a part name of a declared category).
     pub part_name: String,
     /// Mesh faces carrying this label after transfer.
     pub face_count: u32,
@@ -32,7 +32,7 @@ pub struct ObjectRecord {
     pub synset: String,
     /// ShapeNet model id.
     pub model_id: String,
-    /// One of the 16 categories (lower case).
+    /// One of the 16 categories or a declared one (lower case).
     pub category: String,
     /// `shapenet`, `shapenet-normal`, `mesh-folder` (a procedural tree is read as `shapenet`).
     pub source_kind: String,
