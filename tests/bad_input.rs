@@ -278,7 +278,7 @@ fn bad_input_corpus_quarantines_each_bad_object_naming_file_and_problem_and_buil
     let manifest = tmp.path().join("corpus.toml");
     std::fs::write(
         &manifest,
-        "[build]\nname = \"corpus\"\nseed = 3\nshards = 2\n[source]\nkind = \"shapenet\"\ncore_root = \"src/core\"\npart_root = \"src/part\"\nmax_triangles = 200000\n[grasp_sample]\ngrasps_per_part = 8\n",
+        "[build]\nname = \"corpus\"\nseed = 3\nshards = 2\n[source]\nkind = \"shapenet\"\ncore_root = \"src/core\"\npart_root = \"src/part\"\nmax_triangles = 200000\n[grasp_sample]\ngrasps_per_part = 8\n[grasp_label.robust]\ntrials = 0\n",
     )
     .unwrap();
     let out = tmp.path().join("out");
@@ -374,7 +374,7 @@ fn mesh_folder_duplicate_and_escaping_ids_are_quarantined_and_the_rest_builds() 
     let m = tmp.path().join("folder.toml");
     std::fs::write(
         &m,
-        "[build]\nname = \"folder\"\nseed = 1\nshards = 1\n[source]\nkind = \"mesh-folder\"\nroot = \"objs\"\n[grasp_sample]\ngrasps_per_part = 4\n",
+        "[build]\nname = \"folder\"\nseed = 1\nshards = 1\n[source]\nkind = \"mesh-folder\"\nroot = \"objs\"\n[grasp_sample]\ngrasps_per_part = 4\n[grasp_label.robust]\ntrials = 0\n",
     )
     .unwrap();
     let out = tmp.path().join("out");

@@ -43,7 +43,7 @@ fn write_manifest(dir: &Path) -> PathBuf {
     let p = dir.join("crash.toml");
     std::fs::write(
         &p,
-        "[build]\nname = \"crash\"\nseed = 17\nshards = 4\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\", \"knife\", \"cap\", \"pistol\"]\n",
+        "[build]\nname = \"crash\"\nseed = 17\nshards = 4\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\", \"knife\", \"cap\", \"pistol\"]\n\n[grasp_label.robust]\ntrials = 1\n",
     )
     .unwrap();
     p
@@ -397,7 +397,7 @@ fn grasp_labels_from_a_cached_decomposition_differed_from_fresh_ones() {
     let m = tmp.path().join("mug.toml");
     std::fs::write(
         &m,
-        "[build]\nname = \"mug\"\nseed = 17\nshards = 1\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\"]\n",
+        "[build]\nname = \"mug\"\nseed = 17\nshards = 1\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\"]\n\n[grasp_label.robust]\ntrials = 0\n",
     )
     .unwrap();
     let out = tmp.path().join("out");
@@ -465,7 +465,7 @@ fn temps_of_a_killed_build_outside_its_shards_were_never_removed() {
     let m = tmp.path().join("empty.toml");
     std::fs::write(
         &m,
-        "[build]\nname = \"e\"\nseed = 1\nshards = 1\n[source]\nkind = \"mesh-folder\"\nroot = \"objs\"\n",
+        "[build]\nname = \"e\"\nseed = 1\nshards = 1\n[source]\nkind = \"mesh-folder\"\nroot = \"objs\"\n[grasp_label.robust]\ntrials = 0\n",
     )
     .unwrap();
     let r = spawn_build(&m, &out).wait_with_output().unwrap();

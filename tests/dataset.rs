@@ -57,7 +57,7 @@ fn splits_card_and_validate_on_one_small_build() {
     let manifest = tmp.path().join("ds.toml");
     std::fs::write(
         &manifest,
-        "[build]\nname = \"ds\"\nseed = 5\nshards = 2\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\", \"knife\", \"table\", \"chair\"]\n",
+        "[build]\nname = \"ds\"\nseed = 5\nshards = 2\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\", \"knife\", \"table\", \"chair\"]\n\n[grasp_label.robust]\ntrials = 0\n",
     )
     .unwrap();
     let out = tmp.path().join("out");

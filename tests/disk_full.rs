@@ -81,7 +81,7 @@ fn full_disk_stops_the_build_naming_the_file_and_a_resume_after_freeing_space_co
     let m = tmp.path().join("full.toml");
     std::fs::write(
         &m,
-        "[build]\nname = \"full\"\nseed = 5\nshards = 2\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\", \"knife\"]\n",
+        "[build]\nname = \"full\"\nseed = 5\nshards = 2\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\", \"knife\"]\n\n[grasp_label.robust]\ntrials = 0\n",
     )
     .unwrap();
     let reference = tmp.path().join("ref");

@@ -404,7 +404,7 @@ fn bad_inputs_are_quarantined_naming_the_file_and_the_rest_builds() {
     let m = tmp.path().join("bad.toml");
     std::fs::write(
         &m,
-        "[build]\nname = \"bad\"\nseed = 3\nshards = 2\n[source]\nkind = \"shapenet\"\ncore_root = \"src/core\"\npart_root = \"src/part\"\n",
+        "[build]\nname = \"bad\"\nseed = 3\nshards = 2\n[source]\nkind = \"shapenet\"\ncore_root = \"src/core\"\npart_root = \"src/part\"\n[grasp_label.robust]\ntrials = 0\n",
     )
     .unwrap();
     let out = tmp.path().join("out");
@@ -531,7 +531,7 @@ fn mesh_folder_objects_build_with_their_group_labels() {
     let m = tmp.path().join("folder.toml");
     std::fs::write(
         &m,
-        "[build]\nname = \"folder\"\nseed = 1\nshards = 1\n[source]\nkind = \"mesh-folder\"\nroot = \"objs\"\n",
+        "[build]\nname = \"folder\"\nseed = 1\nshards = 1\n[source]\nkind = \"mesh-folder\"\nroot = \"objs\"\n[grasp_label.robust]\ntrials = 0\n",
     )
     .unwrap();
     let out = tmp.path().join("out");
@@ -590,7 +590,7 @@ fn normal_variant_of_the_annotations_builds_the_same_objects() {
     let m = tmp.path().join("normal.toml");
     std::fs::write(
         &m,
-        "[build]\nname = \"normal\"\nseed = 3\nshards = 1\n[source]\nkind = \"shapenet\"\ncore_root = \"src/core\"\npart_root = \"src/part_normal\"\nvariant = \"normal\"\n",
+        "[build]\nname = \"normal\"\nseed = 3\nshards = 1\n[source]\nkind = \"shapenet\"\ncore_root = \"src/core\"\npart_root = \"src/part_normal\"\nvariant = \"normal\"\n[grasp_label.robust]\ntrials = 0\n",
     )
     .unwrap();
     let out = tmp.path().join("out");
@@ -938,7 +938,7 @@ fn grasp_label_rows(root: &Path) -> Vec<langshape_schema::grasp_labels::GraspLab
 #[test]
 fn every_grasp_gets_a_mujoco_label_independent_of_threads_and_cached_decompositions() {
     let tmp = tempfile::tempdir().unwrap();
-    let extra = "[grasp_sample]\ngrasps_per_part = 12\n\n[grasp_label]\ndensity_kg_m3 = 200.0\nfriction = 0.7\n";
+    let extra = "[grasp_sample]\ngrasps_per_part = 12\n\n[mass]\nmug = [0.3, 0.3]\n\n[grasp_label]\nfriction = 0.7\n\n[grasp_label.robust]\ntrials = 4\n";
     let m = manifest(tmp.path(), "glabel", &["mug", "knife"], 2, extra);
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     let ms = m.to_str().unwrap();
@@ -986,15 +986,30 @@ fn every_grasp_gets_a_mujoco_label_independent_of_threads_and_cached_decompositi
             );
         }
         assert_eq!(l.friction, 0.7);
-        assert_eq!(l.density_kg_m3, 200.0);
-        assert!(l.mass_kg > 0.0 && l.convex_pieces >= 1);
+        // The mass the objects table records (a mug of the manifest's 0.3 kg) is simulated.
+        if l.object_id.starts_with("03797390/") {
+            assert!((l.mass_kg - 0.3).abs() < 1e-12, "{l:?}");
+        }
+        assert!(l.mass_kg > 0.0 && l.density_kg_m3 > 0.0 && l.convex_pieces >= 1);
         assert_eq!(l.force_closure_mu, g.force_closure_mu);
         if l.success {
             assert_eq!(l.finger_contacts, 2);
             assert!(l.lift_m > 0.05, "{l:?}");
         }
+        // Four perturbed trials per grasp, and the probability they give.
+        assert_eq!(l.robust_trials, 4);
+        assert!(l.robust_successes <= 4);
+        assert_eq!(
+            l.robust_success_probability,
+            Some(f64::from(l.robust_successes) / 4.0)
+        );
     }
     assert!(labels.iter().any(|l| l.success));
+    // The perturbations matter: some grasps are neither always nor never held.
+    assert!(
+        labels.iter().any(|l| (1..4).contains(&l.robust_successes)),
+        "every robust probability is 0 or 1"
+    );
     assert!(labels.iter().any(|l| !l.success));
     // Decompositions are cached per object; a trial parameter change re-runs the labels only
     // and reuses them (the cache files are not rewritten).

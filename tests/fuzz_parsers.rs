@@ -34,7 +34,7 @@ const PTS: &str = "0.1 0.2 0.3\n-0.5 0.25 1e-3\n0 0 0\n0.7 -0.7 0.1\n";
 const SEG: &str = "1\n2\n1\n2\n";
 const NORMAL: &str =
     "0.1 0.2 0.3 0 0 1 36\n-0.5 0.25 0.001 1 0 0 37\n0 0 0 0 1 0 36\n0.7 -0.7 0.1 0 0 -1 37\n";
-const MANIFEST: &str = "[build]\nname = \"f\"\nseed = 1\nshards = 2\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\", \"knife\"]\n\n[render]\n\n[grasp_sample]\ngrasps_per_part = 10\n\n[scale]\nmug = [0.08, 0.14]\n";
+const MANIFEST: &str = "[build]\nname = \"f\"\nseed = 1\nshards = 2\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\", \"knife\"]\n\n[render]\n\n[grasp_sample]\ngrasps_per_part = 10\n\n[scale]\nmug = [0.08, 0.14]\n\n[grasp_label.robust]\ntrials = 0\n";
 
 /// Tokens that break parsers: numbers at the edges of their types, separators, keywords.
 const TOKENS: &[&str] = &[

@@ -369,7 +369,7 @@ fn a_finished_detected_scorer_reports_without_detecting_its_train_split_again() 
     std::fs::write(
         &m,
         "[build]\nname = \"mugs\"\nseed = 11\nshards = 1\n\n[source]\nkind = \"procedural\"\n\
-         per_category = 10\ncategories = [\"mug\"]\n\n[grasp_sample]\ngrasps_per_part = 4\n",
+         per_category = 10\ncategories = [\"mug\"]\n\n[grasp_sample]\ngrasps_per_part = 4\n\n[grasp_label.robust]\ntrials = 0\n",
     )
     .unwrap();
     let build = tmp.path().join("build");

@@ -48,10 +48,10 @@ fn write_objects(objs: &Path) {
     std::fs::write(objs.join("spoon_b.obj"), spoon(1000.0)).unwrap();
     std::fs::write(
         objs.join("parts.toml"),
-        "[categories.hammer]\nparts = [\"head\", \"handle\"]\nsize_m = [0.25, 0.35]\n\
-         [categories.spoon]\nparts = [\"bowl\", \"handle\"]\n\
+        "[categories.hammer]\nparts = [\"head\", \"handle\"]\nsize_m = [0.25, 0.35]\nmass_kg = [0.4, 0.7]\n\
+         [categories.spoon]\nparts = [\"bowl\", \"handle\"]\nmass_kg = [0.02, 0.06]\n\
          [objects.hammer_a]\ncategory = \"hammer\"\n\
-         [objects.hammer_b]\ncategory = \"hammer\"\nsize = \"native\"\n\
+         [objects.hammer_b]\ncategory = \"hammer\"\nsize = \"native\"\nmass_kg = 0.665\n\
          [objects.spoon_a]\ncategory = \"spoon\"\nsize = \"native\"\n\
          [objects.spoon_b]\ncategory = \"spoon\"\nscale = 0.001\n",
     )
@@ -232,9 +232,23 @@ fn check_tables(out: &Path) {
             "hammer/hammer_a" => {
                 assert_eq!(o.scale_source, "category_range");
                 assert!((0.25..=0.35).contains(&longest_m), "{longest_m}");
+                // The mass sits at the size's quantile of its range.
+                let u = (longest_m - 0.25) / 0.10;
+                assert!((o.mass_kg - (0.4 + 0.3 * u)).abs() < 1e-9, "{}", o.mass_kg);
+                assert_eq!(o.mass_source, "category_range");
             }
             "hammer/hammer_b" | "spoon/spoon_a" => {
                 assert_eq!((o.scale_source.as_str(), o.scale), ("native", 1.0));
+                let given = o.object_id == "hammer/hammer_b";
+                assert_eq!(
+                    o.mass_source,
+                    if given { "given" } else { "category_range" }
+                );
+                if given {
+                    assert_eq!(o.mass_kg, 0.665);
+                } else {
+                    assert!((0.02..=0.06).contains(&o.mass_kg), "{}", o.mass_kg);
+                }
             }
             _ => {
                 assert_eq!((o.scale_source.as_str(), o.scale), ("given", 0.001));

@@ -49,11 +49,18 @@ pub fn err(args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
-/// A small procedural manifest: `cats` categories, one object each, seed 11.
+/// A small procedural manifest: `cats` categories, one object each, seed 11. Robust trials
+/// are off unless `extra` sets them (they multiply the label stage's cost by K + 1; the tests
+/// of robust labels turn them on).
 pub fn manifest(dir: &Path, name: &str, cats: &[&str], shards: u32, extra: &str) -> PathBuf {
     let list: Vec<String> = cats.iter().map(|c| format!("\"{c}\"")).collect();
+    let robust = if extra.contains("[grasp_label.robust]") {
+        ""
+    } else {
+        "\n[grasp_label.robust]\ntrials = 0\n"
+    };
     let text = format!(
-        "[build]\nname = \"{name}\"\nseed = 11\nshards = {shards}\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [{}]\n{extra}\n",
+        "[build]\nname = \"{name}\"\nseed = 11\nshards = {shards}\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [{}]\n{extra}\n{robust}",
         list.join(", ")
     );
     let p = dir.join(format!("{name}.toml"));

@@ -227,8 +227,17 @@ fn bench_labels(
     });
     add(&mut totals.vhacd_s, v_s);
     totals.vhacd_objects += 1;
+    // The middle of the category's default mass range, as a build would draw it on average.
+    let [lo, hi] = crate::manifest::MassRanges::default()
+        .get(category.name)
+        .unwrap_or([0.2, 0.4]);
     let scene = decomposition.and_then(|d| {
-        langshape_grasp_label::TrialScene::new(&d, &settings.gripper, &settings.label)
+        langshape_grasp_label::TrialScene::new(
+            &d,
+            0.5 * (lo + hi),
+            &settings.gripper,
+            &settings.label,
+        )
     });
     let scene = match scene {
         Ok(s) => s,

@@ -13,7 +13,7 @@ use arrow::array::{Array, BooleanArray, StringArray, UInt8Array};
 use arrow::datatypes::DataType;
 use langshape_schema::tables::objects_from_batch;
 
-use crate::card_columns::{COLUMN_DOCS, TABLE_DOCS};
+use crate::card_columns::COLUMN_DOCS;
 use langshape_engine::BuildDir;
 
 use crate::DatasetError;
@@ -359,7 +359,7 @@ pub fn render(dir: &BuildDir, doc: &DatasetJson) -> Result<String, DatasetError>
 
     label_quality(&mut s, &c);
 
-    // Label balance.
+    // Label balance and how far the labels can be trusted.
     let grasps: u64 = c.parts.values().map(|v| v[1]).sum();
     let successes: u64 = c.parts.values().map(|v| v[2]).sum();
     let _ = writeln!(
@@ -372,6 +372,9 @@ pub fn render(dir: &BuildDir, doc: &DatasetJson) -> Result<String, DatasetError>
         for (r, n) in &c.failures {
             let _ = writeln!(s, "| {r} | {n} | {} |", ratio(*n, grasps));
         }
+    }
+    if let Some(q) = &doc.label_quality {
+        crate::card_quality::grasp_label_quality(&mut s, q);
     }
 
     // Splits.
@@ -507,6 +510,42 @@ pub fn write(dir: &BuildDir, doc: &DatasetJson) -> Result<(), DatasetError> {
     commit_bytes(&dir.root.join("README.md"), text.as_bytes())?;
     Ok(())
 }
+
+/// What each public table holds.
+pub const TABLE_DOCS: &[(&str, &str)] = &[
+    (
+        "objects",
+        "one row per object: ids, category, scale, mesh statistics, parts, label-transfer quality",
+    ),
+    (
+        "mesh_labels",
+        "one row per object: the part label of every face of the cleaned mesh",
+    ),
+    (
+        "clouds",
+        "one row per observation: the full cloud and 3 placements x 4 rendered views, with per-point part labels, poses and intrinsics",
+    ),
+    (
+        "grasps",
+        "one row per grasp: up to 60 antipodal grasps per (object, part) with quality and reachability",
+    ),
+    (
+        "grasp_parts",
+        "one row per sampled (object, part): grasps kept, trials, trial cap, rejections",
+    ),
+    (
+        "grasp_labels",
+        "one row per grasp: the MuJoCo label and the metrics behind it",
+    ),
+    (
+        "language",
+        "one row per sentence: instructions about one part of one object, in each language mode",
+    ),
+    (
+        "splits",
+        "one row per (object, part): part-wise and object-wise 8:1:1 splits, compositional subsets",
+    ),
+];
 
 #[cfg(test)]
 mod tests {

@@ -166,6 +166,20 @@ pub const COLUMN_DOCS: &[(&str, &str, &str, &str, &str)] = &[
         "-",
         "where `scale` came from: `category_range` (drawn from the manifest's `[scale]` range), `native` (the mesh's own metric size) or `given` (the mesh folder's per-object `scale`)",
     ),
+    (
+        "objects",
+        "mass_kg",
+        "kg",
+        "-",
+        "the object's mass in the MuJoCo trials (centre of mass and inertia from its convex pieces at uniform density)",
+    ),
+    (
+        "objects",
+        "mass_source",
+        "-",
+        "-",
+        "where `mass_kg` came from: `category_range` (the manifest's `[mass]` range for the category, at the same quantile as its drawn size) or `given` (the mesh folder's per-object `mass_kg`)",
+    ),
     ("mesh_labels", "object_id", "-", "-", "key"),
     (
         "mesh_labels",
@@ -563,7 +577,28 @@ pub const COLUMN_DOCS: &[(&str, &str, &str, &str, &str)] = &[
         "mass_kg",
         "kg",
         "-",
-        "simulated mass (mesh volume x density)",
+        "simulated mass: the objects table's `mass_kg`",
+    ),
+    (
+        "grasp_labels",
+        "robust_trials",
+        "-",
+        "-",
+        "K: perturbed re-executions of the grasp (pose within `grasp_label.robust.pose_m` / `pose_rad`, friction, mass and centre of mass within their bounds), seeded per grasp; 0 when robust labels are off",
+    ),
+    (
+        "grasp_labels",
+        "robust_successes",
+        "-",
+        "-",
+        "how many of the K perturbed trials held the object",
+    ),
+    (
+        "grasp_labels",
+        "robust_success_probability",
+        "-",
+        "-",
+        "robust_successes / robust_trials: the success probability under what a robot does not know exactly (Dex-Net's robust quality); null when robust_trials is 0",
     ),
     (
         "grasp_labels",
@@ -577,7 +612,7 @@ pub const COLUMN_DOCS: &[(&str, &str, &str, &str, &str)] = &[
         "density_kg_m3",
         "kg/m^3",
         "-",
-        "simulated density",
+        "the density the mass gives the mesh volume (mass_kg / volume; 0 for a mesh without volume)",
     ),
     (
         "grasp_labels",
@@ -738,41 +773,5 @@ pub const COLUMN_DOCS: &[(&str, &str, &str, &str, &str)] = &[
         "-",
         "-",
         "guitar/pistol -> mug (body, handle): related_train, non_related_train, test or null",
-    ),
-];
-
-/// What each public table holds.
-pub const TABLE_DOCS: &[(&str, &str)] = &[
-    (
-        "objects",
-        "one row per object: ids, category, scale, mesh statistics, parts, label-transfer quality",
-    ),
-    (
-        "mesh_labels",
-        "one row per object: the part label of every face of the cleaned mesh",
-    ),
-    (
-        "clouds",
-        "one row per observation: the full cloud and 3 placements x 4 rendered views, with per-point part labels, poses and intrinsics",
-    ),
-    (
-        "grasps",
-        "one row per grasp: up to 60 antipodal grasps per (object, part) with quality and reachability",
-    ),
-    (
-        "grasp_parts",
-        "one row per sampled (object, part): grasps kept, trials, trial cap, rejections",
-    ),
-    (
-        "grasp_labels",
-        "one row per grasp: the MuJoCo label and the metrics behind it",
-    ),
-    (
-        "language",
-        "one row per sentence: instructions about one part of one object, in each language mode",
-    ),
-    (
-        "splits",
-        "one row per (object, part): part-wise and object-wise 8:1:1 splits, compositional subsets",
     ),
 ];

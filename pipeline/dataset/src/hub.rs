@@ -8,7 +8,8 @@
 use arrow::datatypes::{DataType, Field};
 use serde_json::{Value, json};
 
-use crate::card_columns::{COLUMN_DOCS, TABLE_DOCS};
+use crate::card::TABLE_DOCS;
+use crate::card_columns::COLUMN_DOCS;
 use crate::reader::DatasetJson;
 use crate::validate::public_schemas;
 

@@ -31,14 +31,17 @@ pub fn stdout_failed(e: std::io::Error) {
 pub mod bench;
 pub mod card;
 pub mod card_columns;
+pub mod card_quality;
 pub mod catalog;
 pub mod commands;
 pub mod context;
 pub mod corpus_draft;
 pub mod error;
 pub mod hub;
+pub mod label_quality;
 pub mod layout;
 pub mod manifest;
+pub mod physical;
 pub mod preview;
 pub mod reader;
 pub mod run;

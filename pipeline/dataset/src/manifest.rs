@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use langshape_label_transfer::TransferParams;
 use langshape_render::RenderParams;
 use langshape_schema::{CATEGORIES, Category, category_by_name};
+
+pub use crate::physical::{MassRanges, ScaleRanges};
 use serde::{Deserialize, Serialize};
 
 /// Why a manifest was rejected; every variant names the manifest's path.
@@ -54,6 +56,9 @@ pub struct Manifest {
     /// `[scale]`: the real size range of each category.
     #[serde(default)]
     pub scale: ScaleRanges,
+    /// `[mass]`: the real mass range of each category (kg); unnamed ones keep the defaults.
+    #[serde(default, skip_serializing_if = "MassRanges::is_default")]
+    pub mass: MassRanges,
     /// `[label_transfer]`: the ICP alignment of annotation points to the scaled mesh.
     #[serde(default)]
     pub label_transfer: TransferParams,
@@ -206,93 +211,6 @@ impl Default for OutputSection {
     }
 }
 
-/// Real tabletop sizes: the range of the longest bounding-box side of each category, metres.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ScaleRanges {
-    /// Longest-side range of an airplane, [min, max] metres.
-    pub airplane: [f64; 2],
-    /// Longest-side range of a bag, [min, max] metres.
-    pub bag: [f64; 2],
-    /// Longest-side range of a cap, [min, max] metres.
-    pub cap: [f64; 2],
-    /// Longest-side range of a car, [min, max] metres.
-    pub car: [f64; 2],
-    /// Longest-side range of a chair, [min, max] metres.
-    pub chair: [f64; 2],
-    /// Longest-side range of an earphone, [min, max] metres.
-    pub earphone: [f64; 2],
-    /// Longest-side range of a guitar, [min, max] metres.
-    pub guitar: [f64; 2],
-    /// Longest-side range of a knife, [min, max] metres.
-    pub knife: [f64; 2],
-    /// Longest-side range of a lamp, [min, max] metres.
-    pub lamp: [f64; 2],
-    /// Longest-side range of a laptop, [min, max] metres.
-    pub laptop: [f64; 2],
-    /// Longest-side range of a motorbike, [min, max] metres.
-    pub motorbike: [f64; 2],
-    /// Longest-side range of a mug, [min, max] metres.
-    pub mug: [f64; 2],
-    /// Longest-side range of a pistol, [min, max] metres.
-    pub pistol: [f64; 2],
-    /// Longest-side range of a rocket, [min, max] metres.
-    pub rocket: [f64; 2],
-    /// Longest-side range of a skateboard, [min, max] metres.
-    pub skateboard: [f64; 2],
-    /// Longest-side range of a table, [min, max] metres.
-    pub table: [f64; 2],
-}
-
-impl Default for ScaleRanges {
-    fn default() -> Self {
-        Self {
-            airplane: [0.20, 0.35],
-            bag: [0.20, 0.35],
-            cap: [0.18, 0.26],
-            car: [0.15, 0.30],
-            chair: [0.15, 0.30],
-            earphone: [0.12, 0.20],
-            guitar: [0.30, 0.45],
-            knife: [0.15, 0.30],
-            lamp: [0.20, 0.40],
-            laptop: [0.25, 0.35],
-            motorbike: [0.20, 0.35],
-            mug: [0.08, 0.14],
-            pistol: [0.15, 0.25],
-            rocket: [0.15, 0.35],
-            skateboard: [0.25, 0.40],
-            table: [0.20, 0.40],
-        }
-    }
-}
-
-impl ScaleRanges {
-    /// The [min, max] longest-side range of `category` in metres; `None` for an unknown category
-    /// name.
-    pub fn get(&self, category: &str) -> Option<[f64; 2]> {
-        Some(match category {
-            "airplane" => self.airplane,
-            "bag" => self.bag,
-            "cap" => self.cap,
-            "car" => self.car,
-            "chair" => self.chair,
-            "earphone" => self.earphone,
-            "guitar" => self.guitar,
-            "knife" => self.knife,
-            "lamp" => self.lamp,
-            "laptop" => self.laptop,
-            "motorbike" => self.motorbike,
-            "mug" => self.mug,
-            "pistol" => self.pistol,
-            "rocket" => self.rocket,
-            "skateboard" => self.skateboard,
-            "table" => self.table,
-            _ => return None,
-        })
-    }
-}
-
 impl Manifest {
     /// Reads, parses and validates a manifest; relative source paths resolve against the
     /// manifest's own folder, so a manifest works from any working directory.
@@ -407,6 +325,20 @@ impl Manifest {
                     format!(
                         "must be [min, max] metres with 0 < min <= max <= 10, got [{lo}, {hi}]"
                     ),
+                ));
+            }
+        }
+        for (c, [lo, hi]) in &self.mass.0 {
+            if category_by_name(c).is_none_or(|k| !k.is_builtin() || k.name != c) {
+                return Err(bad(
+                    &format!("mass.{c}"),
+                    "is not a built-in category name (a declared category gives `mass_kg` in its parts.toml)".into(),
+                ));
+            }
+            if !(lo.is_finite() && hi.is_finite() && *lo > 0.0 && lo <= hi && *hi <= 100.0) {
+                return Err(bad(
+                    &format!("mass.{c}"),
+                    format!("must be [min, max] kg with 0 < min <= max <= 100, got [{lo}, {hi}]"),
                 ));
             }
         }
@@ -539,11 +471,18 @@ impl SourceKeyType {
 /// Finds the `[source]` key that makes a manifest fail to parse: a wrong type or an unknown
 /// key for its `kind`. Only types are reported, never values (a pasted secret stays hidden).
 /// Keys earlier versions read and this one no longer does, with what to write instead.
-const REMOVED_KEYS: &[(&str, &str, &str)] = &[(
-    "grounding",
-    "batch_norm",
-    "was removed on 2026-12-23: the grounding model always has batch norm now (the measured best, docs/decisions/0047); delete the key",
-)];
+const REMOVED_KEYS: &[(&str, &str, &str)] = &[
+    (
+        "grounding",
+        "batch_norm",
+        "was removed on 2026-12-23: the grounding model always has batch norm now (the measured best, docs/decisions/0047); delete the key",
+    ),
+    (
+        "grasp_label",
+        "density_kg_m3",
+        "was removed on 2026-12-23: objects get real masses from [mass] (kg per category) or a mesh folder's mass_kg; delete the key",
+    ),
+];
 
 /// A removed key the manifest still sets, named with its replacement.
 fn removed_key(text: &str) -> Option<(String, String)> {

@@ -162,6 +162,8 @@ pub struct PreviewRequest {
     pub max_grasps: usize,
     /// Width of the picture in pixels.
     pub width_px: u32,
+    /// Colour grasps by robust success probability (red 0 to green 1) instead of outcome.
+    pub colour_by_robust: bool,
 }
 
 /// What was drawn.
@@ -312,9 +314,10 @@ fn examples(items: impl Iterator<Item = String>) -> String {
 /// Draws the preview and returns the PNG bytes (written to a file by the CLI).
 pub fn preview(req: &PreviewRequest) -> Result<PreviewReport, PreviewError> {
     let dir = req.dir.as_path();
+    // The object first: a folder that is no build says so by its missing `objects` table.
+    let (object_id, objects_shard) = find_object(dir, &req.object)?;
     let manifest = read_manifest_copy(&BuildDir::new(dir))?;
     crate::run::install_categories(&BuildDir::new(dir), &manifest)?;
-    let (object_id, objects_shard) = find_object(dir, &req.object)?;
     let (cloud, last) = the_view(dir, &objects_shard, &object_id, req.view)?;
     let category =
         category_by_name(&cloud.category).ok_or_else(|| PreviewError::UnknownCategory {
@@ -378,6 +381,7 @@ pub fn preview(req: &PreviewRequest) -> Result<PreviewReport, PreviewError> {
         grasp_note: drawn.note.to_string(),
         gripper: manifest.gripper.clone(),
         caption,
+        colour_by_robust: req.colour_by_robust,
     };
     let canvas = langshape_preview::render(
         &scene,
@@ -538,12 +542,15 @@ fn grasps_to_draw(
             .collect();
     grasps.sort_by_key(|g| (g.part_label, g.grasp_index));
     let labels_path = same_shard(dir, "grasp_labels", objects_shard)?;
-    let outcome_of: BTreeMap<(u8, u32), bool> =
+    let labelled: BTreeMap<(u8, u32), (bool, Option<f64>)> =
         langshape_schema::grasp_labels::grasp_labels_from_batch(&read_parquet(&labels_path)?)
             .map_err(table_err(&labels_path))?
             .into_iter()
             .filter(|l| l.object_id == object_id)
-            .map(|l| ((l.part_label, l.grasp_index), l.success))
+            .map(|l| {
+                let key = (l.part_label, l.grasp_index);
+                (key, (l.success, l.robust_success_probability))
+            })
             .collect();
     let mut note = "";
     if let Some(p) = cloud.placement {
@@ -559,9 +566,9 @@ fn grasps_to_draw(
     }
     let outcomes: Vec<Outcome> = grasps
         .iter()
-        .map(|g| match outcome_of.get(&(g.part_label, g.grasp_index)) {
-            Some(true) => Outcome::Success,
-            Some(false) => Outcome::Failure,
+        .map(|g| match labelled.get(&(g.part_label, g.grasp_index)) {
+            Some((true, _)) => Outcome::Success,
+            Some((false, _)) => Outcome::Failure,
             None => Outcome::Unlabelled,
         })
         .collect();
@@ -577,6 +584,9 @@ fn grasps_to_draw(
             object_from_grasp: pose_from_row_major(&grasps[i].object_from_grasp),
             open_width_m: grasps[i].open_width_m,
             outcome: outcomes[i],
+            robust_probability: labelled
+                .get(&(grasps[i].part_label, grasps[i].grasp_index))
+                .and_then(|l| l.1),
         })
         .collect();
     Ok(DrawnGrasps {

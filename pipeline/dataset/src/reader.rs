@@ -48,6 +48,10 @@ pub struct DatasetJson {
     /// source declared), so a consumer maps labels to names without langshape.
     #[serde(default)]
     pub categories: Vec<langshape_schema::CategoryLabels>,
+    /// How far the grasp labels can be trusted (robust probability, flip rate, AUCs,
+    /// calibration); absent in builds from before the report existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label_quality: Option<crate::label_quality::LabelQuality>,
 }
 
 /// The object counts of `dataset.json`.

@@ -170,14 +170,13 @@ fn unpublish(dir: &BuildDir, problems: Vec<langshape_engine::FileProblem>) -> Da
 /// Reads the manifest a build folder was last built with.
 pub fn read_manifest_copy(dir: &BuildDir) -> Result<Manifest, DatasetError> {
     let path = dir.manifest_copy();
-    let text = std::fs::read_to_string(&path).map_err(|e| {
-        DatasetError::io(
-            &path,
-            std::io::Error::new(
-                e.kind(),
-                format!("{e}; is this a langshape build folder? (run `langshape build` first)"),
-            ),
-        )
+    let text = std::fs::read_to_string(&path).map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => DatasetError::State {
+            path: path.clone(),
+            message: "missing; is this a langshape build folder? (run `langshape build` first)"
+                .into(),
+        },
+        _ => DatasetError::io(&path, e),
     })?;
     serde_json::from_str(&text).map_err(|e| DatasetError::State {
         path,
@@ -236,6 +235,7 @@ fn write_dataset_json(
         Err(EngineError::Corrupt { problems }) => return Err(unpublish(dir, problems)),
         Err(e) => return Err(e.into()),
     };
+    let label_quality = crate::label_quality::compute(dir, &done.tables)?;
     let doc = DatasetJson {
         schema_version: langshape_schema::SCHEMA_VERSION.to_string(),
         name: ctx.manifest.build.name.clone(),
@@ -252,6 +252,7 @@ fn write_dataset_json(
             quarantined: done.quarantined,
         },
         categories: langshape_schema::user_categories::label_table(),
+        label_quality: Some(label_quality),
     };
     let path = dir.dataset_json();
     let text = doc.to_json().map_err(|e| DatasetError::State {

@@ -362,6 +362,7 @@ pub(crate) fn write_preview(
             object_from_grasp: c.cloud_from_grasp,
             open_width_m: c.open_width_m,
             outcome: Outcome::Unlabelled,
+            robust_probability: None,
         }],
         grasp_totals: GraspTotals {
             unlabelled: 1,
@@ -374,6 +375,7 @@ pub(crate) fn write_preview(
             text: q.to_string(),
             part_label: part_labels.first().copied(),
         }),
+        colour_by_robust: false,
     };
     let png = langshape_preview::render_png(&scene, &Style::default())?;
     langshape_dataset::preview::write_png(path, &png)?;

@@ -183,7 +183,7 @@ pub(crate) fn build_sims(
             let d = meshes
                 .decomposition(&mesh)
                 .map_err(|e| anyhow::anyhow!("{id}: convex decomposition: {e}"))?;
-            let scene = TrialScene::new(&d, &manifest.gripper, &manifest.grasp_label)
+            let scene = TrialScene::new(&d, rec.mass_kg, &manifest.gripper, &manifest.grasp_label)
                 .with_context(|| format!("{id}: MuJoCo scene"))?;
             let lookup = PartLookup::new(&mesh, face_labels)?;
             Ok((
@@ -213,6 +213,7 @@ pub(crate) fn table_scene(
         .map(|w| {
             TrialScene::on_table(
                 &sim.decomposition,
+                sim.scene.mass_kg,
                 &sim.gripper,
                 &sim.label,
                 &TablePlane::from_world_from_object(w),

@@ -33,6 +33,10 @@ pub struct Args {
     /// Image width in pixels (480-4096); the height follows the layout.
     #[arg(long, default_value_t = 1024)]
     pub width: u32,
+    /// Colour grasps by `outcome` (the nominal MuJoCo label: green success, red failure) or
+    /// by `robust` success probability (red 0, amber 0.5, green 1).
+    #[arg(long, default_value = "outcome", value_parser = ["outcome", "robust"])]
+    pub colour_by: String,
 }
 
 /// Runs `langshape preview`.
@@ -46,6 +50,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         mode,
         grasps,
         width,
+        colour_by,
     } = args;
     let r = langshape_dataset::preview::preview(&langshape_dataset::preview::PreviewRequest {
         dir,
@@ -55,6 +60,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         mode,
         max_grasps: grasps,
         width_px: width,
+        colour_by_robust: colour_by == "robust",
     })?;
     langshape_dataset::preview::write_png(&out, &r.png)?;
     langshape_dataset::outln!(

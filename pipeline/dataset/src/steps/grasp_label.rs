@@ -1,6 +1,7 @@
 //! Step `grasp_label`: every grasp of `grasps` executed in MuJoCo (close, lift, shake, hold)
 //! on the object's convex decomposition, written as the public `grasp_labels` table (label,
-//! failure reason, the metrics behind it, and the simulated mass, friction and density).
+//! failure reason, the metrics behind it, the simulated mass, friction and density) with the
+//! robust success probability of `[grasp_label.robust] trials` perturbed trials per grasp.
 //!
 //! Decompositions are cached per object under `DIR/_cache/vhacd/<sha256>.json`, keyed by the
 //! mesh bytes and the VHACD parameters, so a trial-parameter change re-runs trials only. One
@@ -10,8 +11,11 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use langshape_geometry::rng::SeedKey;
 use langshape_geometry::{Mesh, pose_from_row_major};
-use langshape_grasp_label::{Decomposition, LabelParams, TrialScene, decompose};
+use langshape_grasp_label::{
+    Decomposition, LabelError, LabelParams, Perturbation, RobustOutcome, TrialScene, decompose,
+};
 use langshape_schema::grasp_labels::{GraspLabelRecord, grasp_labels_to_batch};
 use langshape_schema::grasps::{GraspRecord, grasps_from_batch};
 use rayon::prelude::*;
@@ -39,7 +43,8 @@ impl Step<BuildContext> for GraspLabel {
     fn version(&self) -> u32 {
         // 2: labels from the cache round-trip of a fresh decomposition, the VHACD merge pass,
         // ramped user-gripper closing; folders labelled by version 1 re-run.
-        2
+        // 3: recorded masses, impratio 100, robust trials.
+        3
     }
 
     fn deps(&self) -> &'static [&'static str] {
@@ -92,9 +97,16 @@ impl Step<BuildContext> for GraspLabel {
             let fail =
                 |e: &dyn std::fmt::Display| quarantine(NAME, &rec.object_id, &rec.mesh_path, e);
             let (d, _) = cached_decomposition(&cache, &mesh, params).map_err(|e| fail(&e))?;
-            let scene =
-                TrialScene::new(&d, &input.ctx.manifest.gripper, params).map_err(|e| fail(&e))?;
-            label_grasps(&scene, rows, params).map_err(|e| fail(&e))
+            let scene = TrialScene::new(&d, rec.mass_kg, &input.ctx.manifest.gripper, params)
+                .map_err(|e| fail(&e))?;
+            label_grasps(
+                &scene,
+                rows,
+                params,
+                input.ctx.manifest.build.seed,
+                d.mesh_volume_m3,
+            )
+            .map_err(|e| fail(&e))
         });
         let objects_done = per_object.len() as u64;
         let rows: Vec<GraspLabelRecord> = per_object.into_iter().flatten().collect();
@@ -112,29 +124,70 @@ impl Step<BuildContext> for GraspLabel {
     }
 }
 
-/// Runs every grasp of one object, one `MjData` per rayon worker, results in input order.
+/// The perturbations of one grasp's robust trials, from the grasp's own seed: the same at
+/// any thread count, shard count or resume.
+fn grasp_perturbations(
+    build_seed: u64,
+    g: &GraspRecord,
+    params: &LabelParams,
+) -> Vec<Perturbation> {
+    let mut rng = SeedKey {
+        build_seed,
+        stage: "grasp_label.robust",
+        object_id: &g.object_id,
+        part: i64::from(g.part_label),
+        index: u64::from(g.grasp_index),
+    }
+    .rng();
+    (0..params.robust.trials)
+        .map(|_| Perturbation::draw(&mut rng, &params.robust))
+        .collect()
+}
+
+/// Runs every grasp of one object (the nominal trial, then the robust ones), one `MjData`
+/// and one perturbable model per rayon worker, results in input order.
 pub(crate) fn label_grasps(
     scene: &TrialScene,
     rows: &[&GraspRecord],
     params: &LabelParams,
-) -> Result<Vec<GraspLabelRecord>, langshape_grasp_label::LabelError> {
-    let outcomes: Vec<Result<_, langshape_grasp_label::LabelError>> = rows
+    build_seed: u64,
+    mesh_volume_m3: f64,
+) -> Result<Vec<GraspLabelRecord>, LabelError> {
+    // The density the recorded mass gives the mesh's volume (0 for a volume-less mesh).
+    let density_kg_m3 = if mesh_volume_m3 > 0.0 {
+        scene.mass_kg / mesh_volume_m3
+    } else {
+        0.0
+    };
+    let robust = params.robust.trials > 0;
+    let outcomes: Vec<Result<_, LabelError>> = rows
         .par_iter()
         .map_init(
-            || scene.make_data(),
-            |data, g| {
-                let data = data
-                    .as_mut()
-                    .map_err(|e| langshape_grasp_label::LabelError::Data(e.to_string()))?;
+            || {
+                let data = scene.make_data();
+                let worker = robust.then(|| scene.robust_worker());
+                (data, worker)
+            },
+            |(data, worker), g| {
+                let data = data.as_mut().map_err(|e| LabelError::Data(e.to_string()))?;
                 let pose = pose_from_row_major(&g.object_from_grasp);
-                Ok(scene.run_trial(data, &pose, g.open_width_m))
+                let nominal = scene.run_trial(data, &pose, g.open_width_m);
+                let robust = match worker {
+                    Some(w) => {
+                        let w = w.as_mut().map_err(|e| LabelError::Data(e.to_string()))?;
+                        let perturbations = grasp_perturbations(build_seed, g, params);
+                        scene.run_robust(w, &pose, g.open_width_m, &perturbations)?
+                    }
+                    None => RobustOutcome::default(),
+                };
+                Ok((nominal, robust))
             },
         )
         .collect();
     rows.iter()
         .zip(outcomes)
         .map(|(g, o)| {
-            let o = o?;
+            let (o, r) = o?;
             Ok(GraspLabelRecord {
                 object_id: g.object_id.clone(),
                 part_label: g.part_label,
@@ -151,8 +204,11 @@ pub(crate) fn label_grasps(
                 force_closure_mu: g.force_closure_mu,
                 mass_kg: scene.mass_kg,
                 friction: params.friction,
-                density_kg_m3: params.density_kg_m3,
+                density_kg_m3,
                 convex_pieces: scene.pieces as u32,
+                robust_trials: r.trials,
+                robust_successes: r.successes,
+                robust_success_probability: r.probability(),
             })
         })
         .collect()

@@ -4,7 +4,7 @@
 use langshape_geometry::SeedKey;
 use langshape_schema::ObjectRecord;
 use langshape_schema::tables::objects_to_batch;
-use langshape_source::{Annotation, ObjectSource, SizeRule, SourceError};
+use langshape_source::{Annotation, MassRule, ObjectSource, SizeRule, SourceError};
 use rayon::prelude::*;
 
 use super::{map_objects, quarantine};
@@ -45,6 +45,7 @@ impl Step<BuildContext> for Ingest {
             "seed": m.build.seed,
             "source": m.source,
             "scale": m.scale,
+            "mass": m.mass,
         })
     }
 
@@ -86,8 +87,10 @@ impl Step<BuildContext> for Ingest {
                     "mesh has zero extent (all vertices coincide)",
                 ));
             }
-            let scale = object_scale(input, src, extent)
+            let (scale, size_quantile) = object_scale(input, src, extent)
                 .map_err(|why| quarantine(NAME, &src.object_id, src.mesh_path.display(), why))?;
+            let mass_kg = object_mass_kg(input, src, size_quantile)
+                .map_err(|why| quarantine(NAME, &src.object_id, src.points_path.display(), why))?;
             let annotated = match &loaded.annotation {
                 Annotation::Points { points, .. } => points.len(),
                 Annotation::FaceLabels(l) => l.len(),
@@ -130,6 +133,8 @@ impl Step<BuildContext> for Ingest {
                 annotation_agreement: 0.0,
                 lost_parts: Vec::new(),
                 scale_source: src.size.source_name().into(),
+                mass_kg,
+                mass_source: src.mass.source_name().into(),
             })
         });
         let batch = objects_to_batch(&rows).map_err(|source| DatasetError::Table {
@@ -150,14 +155,32 @@ impl Step<BuildContext> for Ingest {
 /// certainly wrong (a millimetre scan read as metres) and no gripper could hold it anyway.
 const KEPT_SIZE_RANGE_M: [f64; 2] = [0.005, 3.0];
 
+/// The ingest rng of one object: draw 0 is the size's quantile, draw 1 the mass's when the
+/// size was not drawn.
+fn object_rng(input: &StepInput<'_>, src: &ObjectSource) -> langshape_geometry::rng::Rng {
+    SeedKey {
+        build_seed: input.ctx.manifest.build.seed,
+        stage: NAME,
+        object_id: &src.object_id,
+        part: -1,
+        index: 0,
+    }
+    .rng()
+}
+
 /// Mesh units to metres for one object, by its size rule: a longest side drawn from the
-/// category's range, or the mesh's own size (checked against [`KEPT_SIZE_RANGE_M`]).
-fn object_scale(input: &StepInput<'_>, src: &ObjectSource, extent: f64) -> Result<f64, String> {
+/// category's range (with its quantile in the range), or the mesh's own size (checked against
+/// [`KEPT_SIZE_RANGE_M`]).
+fn object_scale(
+    input: &StepInput<'_>,
+    src: &ObjectSource,
+    extent: f64,
+) -> Result<(f64, Option<f64>), String> {
     let kept = |scale: f64| {
         let longest_m = extent * scale;
         let [lo, hi] = KEPT_SIZE_RANGE_M;
         if (lo..=hi).contains(&longest_m) {
-            Ok(scale)
+            Ok((scale, None))
         } else {
             Err(format!(
                 "kept at its own size the mesh is {longest_m:.4} m long (outside {lo}..{hi} m): give its units with `scale` (0.001 for millimetres) in parts.toml, or draw its size from the category with size = \"category\""
@@ -176,15 +199,34 @@ fn object_scale(input: &StepInput<'_>, src: &ObjectSource, extent: f64) -> Resul
                         src.category.name
                     )
                 })?;
-            let mut rng = SeedKey {
-                build_seed: input.ctx.manifest.build.seed,
-                stage: NAME,
-                object_id: &src.object_id,
-                part: -1,
-                index: 0,
-            }
-            .rng();
-            Ok(rng.range(lo, hi) / extent)
+            let u = object_rng(input, src).f64();
+            Ok(((lo + (hi - lo) * u) / extent, Some(u)))
         }
     }
+}
+
+/// The object's mass, kg: the entry's own, or drawn from the category's range at the size's
+/// quantile (a bigger object of the category is heavier), or at a draw of its own when the
+/// size was kept.
+fn object_mass_kg(
+    input: &StepInput<'_>,
+    src: &ObjectSource,
+    size_quantile: Option<f64>,
+) -> Result<f64, String> {
+    let range = match src.mass {
+        MassRule::Given(m) => return Ok(m),
+        MassRule::CategoryRange(r) => r.or_else(|| input.ctx.manifest.mass.get(src.category.name)),
+    };
+    let [lo, hi] = range.ok_or_else(|| {
+        format!(
+            "category {} has no mass range: add it to the manifest's [mass]",
+            src.category.name
+        )
+    })?;
+    let u = size_quantile.unwrap_or_else(|| {
+        let mut rng = object_rng(input, src);
+        rng.f64();
+        rng.f64()
+    });
+    Ok(lo + (hi - lo) * u)
 }

@@ -14,6 +14,9 @@ pub mod contact_parts;
 pub mod decompose;
 pub mod error;
 pub mod params;
+#[cfg(test)]
+mod probe;
+pub mod robust;
 pub mod scene;
 pub mod trial;
 pub mod user_gripper;
@@ -22,9 +25,16 @@ pub use contact_parts::PartLookup;
 pub use decompose::{ConvexPiece, Decomposition, decompose};
 pub use error::LabelError;
 pub use params::{LabelParams, TrialParams, VhacdParams};
+pub use robust::{Perturbation, RobustOutcome, RobustParams, RobustWorker};
 pub use scene::{TablePlane, TrialScene};
 pub use trial::{FailureReason, FingerContacts, TrialOutcome};
 pub use user_gripper::UserGripper;
 
+#[cfg(test)]
+mod physics_report;
+#[cfg(test)]
+mod physics_tests;
+#[cfg(test)]
+mod robust_tests;
 #[cfg(test)]
 mod tests;

@@ -80,12 +80,25 @@ pub struct TrialParams {
     /// A contact deeper than this at the grasp pose with open fingers is an initial
     /// penetration (the sampler should have rejected it).
     pub penetration_tolerance_m: f64,
-    /// Torsional friction of the pads (MuJoCo condim 4; a contact-patch radius, metres):
-    /// resists the object pivoting about the closing axis under its own weight.
+    /// Torsional friction of the pads (MuJoCo condim 4, metres; MuJoCo reads it as a contact
+    /// patch's diameter): each contact point resists at most this times its normal force of
+    /// twisting about its normal. With several points per pad (`multi_point_contacts`) the
+    /// patch's own size adds mu r per point: one pad of normal force F resists
+    /// sum_i (F / N) sqrt((mu r_i)^2 + mu_t^2) (docs/decisions/0051-contact-physics.md).
     pub torsional_friction_m: f64,
     /// MuJoCo's multi-point convex collision (`multiccd`): flat pad-on-face contacts get
     /// several points instead of one, so the object cannot pivot on a single point.
     pub multi_point_contacts: bool,
+    /// MuJoCo's `impratio`: friction rows of the elliptic cones are this many times harder
+    /// (less regularised) than the normal rows, which slows the soft model's creep of a held
+    /// object ("slow slippage") without changing the friction coefficient. At 1 a held box
+    /// crept 3.6 mm and an off-centre slab turned 0.3 rad in 2 s; 100 keeps both under 1 mm
+    /// for about 30% more time per trial (docs/decisions/0051-contact-physics.md).
+    pub impratio: f64,
+    /// MuJoCo's `noslip_iterations`: iterations of the post-solver that removes the soft
+    /// model's creep in the friction rows (0 disables it). Off: with impratio 100 it is not
+    /// needed, it costs 20-50% more per trial, and 1-2 iterations made heavy grasps creep more.
+    pub noslip_iterations: u32,
 }
 
 impl Default for TrialParams {
@@ -106,6 +119,8 @@ impl Default for TrialParams {
             penetration_tolerance_m: 0.003,
             torsional_friction_m: 0.01,
             multi_point_contacts: true,
+            impratio: 100.0,
+            noslip_iterations: 0,
         }
     }
 }
@@ -116,25 +131,24 @@ impl Default for TrialParams {
 pub struct LabelParams {
     /// The convex decomposition.
     pub vhacd: VhacdParams,
-    /// Object density: mass = mesh volume x density. ShapeNet meshes are closed shells of
-    /// mostly hollow things, hence an effective density well below solid plastic.
-    pub density_kg_m3: f64,
     /// Sliding friction of object and fingers (MuJoCo takes the larger of the two geoms').
     pub friction: f64,
     /// The close-lift-shake protocol.
     pub trial: TrialParams,
     /// A user MJCF gripper instead of the default parallel jaw.
     pub user_gripper: Option<UserGripper>,
+    /// The perturbed trials behind the robust success probability.
+    pub robust: crate::robust::RobustParams,
 }
 
 impl Default for LabelParams {
     fn default() -> Self {
         Self {
             vhacd: VhacdParams::default(),
-            density_kg_m3: 150.0,
             friction: 0.6,
             trial: TrialParams::default(),
             user_gripper: None,
+            robust: crate::robust::RobustParams::default(),
         }
     }
 }
@@ -157,6 +171,7 @@ fn pos(v: f64) -> bool {
 impl LabelParams {
     /// Checks every field, naming the first bad one (`grasp_label.<field>`).
     pub fn validate(&self) -> Result<(), LabelError> {
+        self.robust.validate()?;
         let v = &self.vhacd;
         check(
             "vhacd.resolution",
@@ -194,11 +209,6 @@ impl LabelParams {
             v.merge_tolerance,
         )?;
         check(
-            "density_kg_m3",
-            pos(self.density_kg_m3) && self.density_kg_m3 < 25_000.0,
-            self.density_kg_m3,
-        )?;
-        check(
             "friction",
             pos(self.friction) && self.friction <= 5.0,
             self.friction,
@@ -220,6 +230,7 @@ impl LabelParams {
             ("trial.drop_distance_m", t.drop_distance_m),
             ("trial.penetration_tolerance_m", t.penetration_tolerance_m),
             ("trial.torsional_friction_m", t.torsional_friction_m),
+            ("trial.impratio", t.impratio),
         ] {
             check(field, pos(value), value)?;
         }
@@ -227,6 +238,11 @@ impl LabelParams {
             "trial.shake_amplitude_rad",
             t.shake_amplitude_rad.is_finite() && (0.0..=1.5).contains(&t.shake_amplitude_rad),
             t.shake_amplitude_rad,
+        )?;
+        check(
+            "trial.noslip_iterations",
+            t.noslip_iterations <= 100,
+            t.noslip_iterations,
         )?;
         check(
             "trial.hold_time_s",

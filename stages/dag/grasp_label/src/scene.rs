@@ -1,5 +1,5 @@
-//! The MJCF model of one labelling scene: the object (one mesh geom per convex piece, mass from
-//! mesh volume x density, friction) and the default parallel-jaw gripper built from the same
+//! The MJCF model of one labelling scene: the object (one mesh geom per convex piece, the mass
+//! the caller gives, friction) and the default parallel-jaw gripper built from the same
 //! [`GripperConfig::boxes`] as the sampler's collision model, or a user's MJCF gripper attached
 //! under the palm by MuJoCo's MJCF `<attach>`. Compiled once per object; every trial runs on
 //! its own `MjData`.
@@ -33,13 +33,15 @@ const OBJECT_CONTYPE: u32 = 2;
 /// Mass of the palm and of each finger; gravity-compensated, so they only set inertia.
 const PALM_MASS_KG: f64 = 0.5;
 const FINGER_MASS_KG: f64 = 0.05;
-/// Finger servo gain (N/m): the force limit is reached about a centimetre before the
-/// target, so the grip squeezes at the limit; damping keeps the closing speed under F / kv.
-const FINGER_KP_N_M: f64 = 2000.0;
+/// Finger servo gain (N/m): the force limit is reached F / kp = 1.5 cm before the target
+/// (fully closed), so the grip squeezes at the limit on objects wider than 3 cm; a thinner one
+/// gets only kp w / 2 per pad (`physics_tests::grip_force_n`). Damping keeps the closing speed
+/// under F / kv.
+pub(crate) const FINGER_KP_N_M: f64 = 2000.0;
 const FINGER_KV_N_S_M: f64 = 20.0;
 /// Smallest object mass: a near-zero-volume (open, sheet-like) mesh would otherwise be
 /// weightless and every grasp would trivially hold it.
-const MIN_OBJECT_MASS_KG: f64 = 0.005;
+pub const MIN_OBJECT_MASS_KG: f64 = 0.005;
 
 /// How the hand closes.
 #[derive(Debug, Clone)]
@@ -82,7 +84,7 @@ pub struct TrialScene {
     pub(crate) ids: SceneIds,
     pub(crate) gripper: GripperConfig,
     pub(crate) params: LabelParams,
-    /// The object's mass (mesh volume x density, floored).
+    /// The object's mass as simulated (the one given, floored at [`MIN_OBJECT_MASS_KG`]).
     pub mass_kg: f64,
     /// Convex pieces of the object, one mesh geom each.
     pub pieces: usize,
@@ -181,10 +183,11 @@ fn object_inertial(d: &Decomposition, mass_kg: f64) -> ([f64; 3], [f64; 4], [f64
 /// MJCF of the scene with the default gripper (exposed for debugging and tests).
 pub fn scene_xml(
     d: &Decomposition,
+    mass_kg: f64,
     gripper: &GripperConfig,
     params: &LabelParams,
 ) -> Result<(String, f64), LabelError> {
-    scene_xml_with(d, gripper, params, None, None)
+    scene_xml_with(d, mass_kg, gripper, params, None, None)
 }
 
 /// Where a user gripper goes: its MJCF file (absolute), the body to attach and the pose of
@@ -209,12 +212,13 @@ fn xml_attr(v: &str) -> String {
 /// classes, contact excludes, tendons and equalities itself, relative to that file.
 fn scene_xml_with(
     d: &Decomposition,
+    mass_kg: f64,
     gripper: &GripperConfig,
     params: &LabelParams,
     user: Option<&UserAttach>,
     table: Option<&TablePlane>,
 ) -> Result<(String, f64), LabelError> {
-    let mass_kg = object_mass_kg(d, params);
+    let mass_kg = floored_mass(mass_kg);
     let mut x = String::with_capacity(64 * 1024);
     write_header_and_assets(&mut x, d, params, user, table);
     x.push_str("</asset>\n<worldbody>\n<body name=\"target\" mocap=\"true\"/>\n");
@@ -240,9 +244,14 @@ fn put(x: &mut String, s: std::fmt::Arguments) {
     let _ = x.write_fmt(s);
 }
 
-/// Mesh volume x density, floored at [`MIN_OBJECT_MASS_KG`] (also when not finite).
-fn object_mass_kg(d: &Decomposition, params: &LabelParams) -> f64 {
-    let mass_kg = d.mesh_volume_m3 * params.density_kg_m3;
+/// Mesh volume x density, floored at [`MIN_OBJECT_MASS_KG`] (also when not finite): the
+/// mass of an object no one recorded a mass for (tests, probes).
+pub fn mass_from_density(d: &Decomposition, density_kg_m3: f64) -> f64 {
+    floored_mass(d.mesh_volume_m3 * density_kg_m3)
+}
+
+/// A usable body mass: finite, at least [`MIN_OBJECT_MASS_KG`].
+fn floored_mass(mass_kg: f64) -> f64 {
     if mass_kg.is_finite() {
         mass_kg.max(MIN_OBJECT_MASS_KG)
     } else {
@@ -273,10 +282,13 @@ fn write_header_and_assets(
         x,
         format_args!(
             "<mujoco model=\"grasp_trial\">\n<compiler angle=\"radian\" autolimits=\"true\"/>\n\
-             <option timestep=\"{}\" gravity=\"{gravity}\" integrator=\"implicitfast\" cone=\"elliptic\">\
+             <option timestep=\"{}\" gravity=\"{gravity}\" integrator=\"implicitfast\" cone=\"elliptic\" \
+             impratio=\"{}\" noslip_iterations=\"{}\">\
              <flag multiccd=\"{}\"/></option>\n\
              <default><geom solref=\"0.004 1\" solimp=\"0.95 0.99 0.001\"/></default>\n<asset>\n",
             t.timestep_s,
+            t.impratio,
+            t.noslip_iterations,
             if t.multi_point_contacts {
                 "enable"
             } else {
@@ -494,13 +506,15 @@ fn common_ids(
 }
 
 impl TrialScene {
-    /// Compiles the scene of one object: the default gripper, or `params.user_gripper`.
+    /// Compiles the scene of one object of `mass_kg` (its centre of mass and inertia from the
+    /// convex pieces at uniform density): the default gripper, or `params.user_gripper`.
     pub fn new(
         d: &Decomposition,
+        mass_kg: f64,
         gripper: &GripperConfig,
         params: &LabelParams,
     ) -> Result<Self, LabelError> {
-        Self::build(d, gripper, params, None)
+        Self::build(d, mass_kg, gripper, params, None)
     }
 
     /// The scene with a table plane under the object (a placement's, for trials of grasps
@@ -508,6 +522,7 @@ impl TrialScene {
     /// and the object can no longer be pushed through the support it stood on.
     pub fn on_table(
         d: &Decomposition,
+        mass_kg: f64,
         gripper: &GripperConfig,
         params: &LabelParams,
         table: &TablePlane,
@@ -523,11 +538,12 @@ impl TrialScene {
             up: (nalgebra::Vector3::from(table.up) / n).into(),
             point_m: table.point_m,
         };
-        Self::build(d, gripper, params, Some(&table))
+        Self::build(d, mass_kg, gripper, params, Some(&table))
     }
 
     fn build(
         d: &Decomposition,
+        mass_kg: f64,
         gripper: &GripperConfig,
         params: &LabelParams,
         table: Option<&TablePlane>,
@@ -537,9 +553,9 @@ impl TrialScene {
             problem: e.to_string(),
         })?;
         if let Some(user) = &params.user_gripper {
-            return Self::new_user(d, gripper, params, user, table);
+            return Self::new_user(d, mass_kg, gripper, params, user, table);
         }
-        let (xml, mass_kg) = scene_xml_with(d, gripper, params, None, table)?;
+        let (xml, mass_kg) = scene_xml_with(d, mass_kg, gripper, params, None, table)?;
         let model =
             MjModel::from_xml_string(&xml).map_err(|e| LabelError::Compile(format!("{e:?}")))?;
         let (palm_body, object_body, palm_qpos, object_dof, object_geoms) =
@@ -591,6 +607,7 @@ impl TrialScene {
     /// palm origin with the grasp frame's axes.
     fn new_user(
         d: &Decomposition,
+        mass_kg: f64,
         gripper: &GripperConfig,
         params: &LabelParams,
         user: &UserGripper,
@@ -622,7 +639,7 @@ impl TrialScene {
             base_body: user.base_body.clone(),
             palm_from_frame: user.base_from_grasp().inverse() * parent_from_base.inverse(),
         };
-        let (xml, mass_kg) = scene_xml_with(d, gripper, params, Some(&attach), table)?;
+        let (xml, mass_kg) = scene_xml_with(d, mass_kg, gripper, params, Some(&attach), table)?;
         let mut model = MjModel::from_xml_string(&xml).map_err(|e| {
             user_err(
                 "mjcf",

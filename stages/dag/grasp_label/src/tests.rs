@@ -34,7 +34,13 @@ fn top_down(at: [f64; 3]) -> Pose {
 fn box_scene() -> TrialScene {
     let params = LabelParams::default();
     let d = decompose(&cube(0.025), &params.vhacd).unwrap();
-    TrialScene::new(&d, &GripperConfig::default(), &params).unwrap()
+    TrialScene::new(
+        &d,
+        crate::scene::mass_from_density(&d, 150.0),
+        &GripperConfig::default(),
+        &params,
+    )
+    .unwrap()
 }
 
 #[test]
@@ -177,7 +183,13 @@ fn mug_handle_grasp_succeeds() {
     let secs = t0.elapsed().as_secs_f64();
     eprintln!("mug: {} pieces in {secs:.3} s", d.pieces.len());
     let h = handle_geometry(&mesh, &handle);
-    let scene = TrialScene::new(&d, &GripperConfig::default(), &params).unwrap();
+    let scene = TrialScene::new(
+        &d,
+        crate::scene::mass_from_density(&d, 150.0),
+        &GripperConfig::default(),
+        &params,
+    )
+    .unwrap();
     let mut data = scene.make_data().unwrap();
     // Approach towards the mug (-x), close across the bar (z).
     let g = grasp(h.grip_m, -Vector3::x(), Vector3::z());
@@ -392,7 +404,13 @@ fn user_gripper_lifts_the_box_and_misses_beside_it() {
     };
     params.validate().unwrap();
     let d = decompose(&cube(0.025), &params.vhacd).unwrap();
-    let scene = TrialScene::new(&d, &GripperConfig::default(), &params).unwrap();
+    let scene = TrialScene::new(
+        &d,
+        crate::scene::mass_from_density(&d, 150.0),
+        &GripperConfig::default(),
+        &params,
+    )
+    .unwrap();
     let mut data = scene.make_data().unwrap();
     let out = scene.run_trial(&mut data, &top_down([0.0, 0.0, 0.0]), 0.08);
     assert!(out.success, "{out:?}");
@@ -471,7 +489,13 @@ fn robotiq_2f85_lifts_the_box_and_misses_beside_it() {
     };
     params.validate().unwrap();
     let d = decompose(&cube(0.025), &params.vhacd).unwrap();
-    let scene = TrialScene::new(&d, &GripperConfig::default(), &params).unwrap();
+    let scene = TrialScene::new(
+        &d,
+        crate::scene::mass_from_density(&d, 150.0),
+        &GripperConfig::default(),
+        &params,
+    )
+    .unwrap();
     let mut data = scene.make_data().unwrap();
     let out = scene.run_trial(&mut data, &top_down([0.0, 0.0, 0.0]), 0.085);
     assert!(out.success, "{out:?}");
@@ -532,7 +556,13 @@ fn top_down_squeeze_towards_the_table_does_not_push_the_object_through_it() {
     let d = decompose(&wedge(), &params.vhacd).unwrap();
     let gripper = GripperConfig::default();
     let pose = top_down([0.0, 0.005, 0.0]);
-    let free = TrialScene::new(&d, &gripper, &params).unwrap();
+    let free = TrialScene::new(
+        &d,
+        crate::scene::mass_from_density(&d, 150.0),
+        &gripper,
+        &params,
+    )
+    .unwrap();
     let mut data = free.make_data().unwrap();
     let out = free.run_trial(&mut data, &pose, 0.07);
     assert!(
@@ -543,7 +573,14 @@ fn top_down_squeeze_towards_the_table_does_not_push_the_object_through_it() {
         up: [0.0, 1.0, 0.0],
         point_m: [0.0, -0.02, 0.0],
     };
-    let on = TrialScene::on_table(&d, &gripper, &params, &table).unwrap();
+    let on = TrialScene::on_table(
+        &d,
+        crate::scene::mass_from_density(&d, 150.0),
+        &gripper,
+        &params,
+        &table,
+    )
+    .unwrap();
     let mut data = on.make_data().unwrap();
     let out = on.run_trial(&mut data, &pose, 0.07);
     assert!(out.lift_m > -0.005, "the table holds it up: {out:?}");
@@ -564,8 +601,22 @@ fn on_a_table_gravity_and_the_lift_follow_the_tables_up() {
         up: [0.0, 0.0, 2.0],
         point_m: [0.0, 0.0, -0.025],
     };
-    let scene = TrialScene::on_table(&d, &gripper, &params, &table).unwrap();
-    let xml = crate::scene::scene_xml(&d, &gripper, &params).unwrap().0;
+    let scene = TrialScene::on_table(
+        &d,
+        crate::scene::mass_from_density(&d, 150.0),
+        &gripper,
+        &params,
+        &table,
+    )
+    .unwrap();
+    let xml = crate::scene::scene_xml(
+        &d,
+        crate::scene::mass_from_density(&d, 150.0),
+        &gripper,
+        &params,
+    )
+    .unwrap()
+    .0;
     assert!(xml.contains("gravity=\"0 -9.81 0\"") && !xml.contains("table"));
     let mut data = scene.make_data().unwrap();
     let from_above = grasp([0.0, 0.0, 0.0], -Vector3::z(), Vector3::x());
@@ -577,5 +628,14 @@ fn on_a_table_gravity_and_the_lift_follow_the_tables_up() {
         up: [0.0, 0.0, 0.0],
         point_m: [0.0; 3],
     };
-    assert!(TrialScene::on_table(&d, &gripper, &params, &bad).is_err());
+    assert!(
+        TrialScene::on_table(
+            &d,
+            crate::scene::mass_from_density(&d, 150.0),
+            &gripper,
+            &params,
+            &bad
+        )
+        .is_err()
+    );
 }

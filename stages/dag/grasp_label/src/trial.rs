@@ -5,6 +5,7 @@
 
 use langshape_geometry::Pose;
 use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::mj_model::traits::ModelType;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -63,6 +64,24 @@ pub struct TrialOutcome {
     pub steps: u32,
 }
 
+impl TrialOutcome {
+    /// The outcome before any phase ran: no success, no failure yet, the fingers open at
+    /// `closing_width_m`.
+    pub(crate) fn not_started(closing_width_m: f64) -> Self {
+        Self {
+            success: false,
+            failure: None,
+            lift_m: 0.0,
+            slip_m: 0.0,
+            finger_contacts: 0,
+            closing_width_m,
+            drop_time_s: None,
+            sim_time_s: 0.0,
+            steps: 0,
+        }
+    }
+}
+
 /// Contact points of each finger with the object (left = -y finger, right = +y), metres in
 /// the object's body frame, which is the mesh frame the scene was built in (the object body
 /// starts at the origin unrotated; points are mapped back through its current pose).
@@ -88,7 +107,7 @@ const USER_CLOSE_RAMP_S: f64 = 0.1;
 /// The object must keep this share of the commanded lift to count as lifted.
 const LIFTED_SHARE: f64 = 0.5;
 
-fn smoothstep(s: f64) -> f64 {
+pub(crate) fn smoothstep(s: f64) -> f64 {
     let s = s.clamp(0.0, 1.0);
     s * s * (3.0 - 2.0 * s)
 }
@@ -97,16 +116,14 @@ fn mj_quat(q: &UnitQuaternion<f64>) -> [f64; 4] {
     [q.w, q.i, q.j, q.k]
 }
 
-type Data<'a> = MjData<&'a MjModel>;
-
 impl TrialScene {
-    fn set_target(&self, d: &mut Data<'_>, pose: &Pose) {
+    pub(crate) fn set_target<M: ModelType>(&self, d: &mut MjData<M>, pose: &Pose) {
         let t = pose.translation.vector;
         d.mocap_pos_mut()[0] = [t.x, t.y, t.z];
         d.mocap_quat_mut()[0] = mj_quat(&pose.rotation);
     }
 
-    fn body_pose(&self, d: &Data<'_>, body: usize) -> Pose {
+    pub(crate) fn body_pose<M: ModelType>(&self, d: &MjData<M>, body: usize) -> Pose {
         let p = d.xpos()[body];
         let q = d.xquat()[body];
         Isometry3::from_parts(
@@ -116,7 +133,7 @@ impl TrialScene {
     }
 
     /// (left, right) finger touching the object, and the deepest gripper-object penetration.
-    fn contacts(&self, d: &Data<'_>) -> ([bool; 2], f64) {
+    pub(crate) fn contacts<M: ModelType>(&self, d: &MjData<M>) -> ([bool; 2], f64) {
         let mut touch = [false; 2];
         let mut deepest = 0.0f64;
         for c in d.contact() {
@@ -134,7 +151,7 @@ impl TrialScene {
     /// For a contact between the object and something else: `Some(finger)` with the finger
     /// (0 left, 1 right) that something belongs to, or `Some(None)` for another gripper part;
     /// `None` when the object is not one side (or both are).
-    fn object_contact_finger(&self, geom1: i32, geom2: i32) -> Option<Option<usize>> {
+    pub(crate) fn object_contact_finger(&self, geom1: i32, geom2: i32) -> Option<Option<usize>> {
         let ids = &self.ids;
         let (g1, g2) = (geom1 as usize, geom2 as usize);
         let other = match (
@@ -164,7 +181,13 @@ impl TrialScene {
     /// Sets the hand's controls to open (at `open_w` for the default jaw, whose fingers are
     /// also placed there) or closed; `closed_share` in [0, 1] moves a user gripper's control
     /// that far from open to closed (the default jaw closes at once: its servo is damped).
-    fn set_hand(&self, d: &mut Data<'_>, closed: bool, open_w: f64, closed_share: f64) {
+    fn set_hand<M: ModelType>(
+        &self,
+        d: &mut MjData<M>,
+        closed: bool,
+        open_w: f64,
+        closed_share: f64,
+    ) {
         match &self.ids.hand {
             Hand::Jaw {
                 finger_qpos,
@@ -197,7 +220,7 @@ impl TrialScene {
     }
 
     /// The hand's closing actuators have stopped moving.
-    fn settled(&self, d: &Data<'_>) -> bool {
+    fn settled<M: ModelType>(&self, d: &MjData<M>) -> bool {
         let v = d.actuator_velocity();
         match &self.ids.hand {
             Hand::Jaw { finger_act, .. } => finger_act
@@ -209,7 +232,7 @@ impl TrialScene {
 
     /// Distance between the pads: from the joints for the default jaw, from the finger
     /// bodies' origins along the closing axis for a user gripper.
-    fn closing_width_m(&self, d: &Data<'_>) -> f64 {
+    fn closing_width_m<M: ModelType>(&self, d: &MjData<M>) -> f64 {
         match &self.ids.hand {
             Hand::Jaw { finger_qpos, .. } => {
                 let q = d.qpos();
@@ -226,7 +249,7 @@ impl TrialScene {
         }
     }
 
-    fn unstable(&self, d: &Data<'_>) -> bool {
+    fn unstable<M: ModelType>(&self, d: &MjData<M>) -> bool {
         if d.qpos().iter().any(|v| !v.is_finite()) {
             return true;
         }
@@ -240,14 +263,14 @@ impl TrialScene {
     }
 
     /// The object's origin in the palm frame.
-    fn object_in_palm(&self, d: &Data<'_>) -> Point3<f64> {
+    fn object_in_palm<M: ModelType>(&self, d: &MjData<M>) -> Point3<f64> {
         let palm = self.body_pose(d, self.ids.palm_body);
         let p = d.xpos()[self.ids.object_body];
         palm.inverse_transform_point(&Point3::new(p[0], p[1], p[2]))
     }
 
     /// Where each finger touches the object now, in the object's body frame.
-    fn finger_contact_points(&self, d: &Data<'_>) -> FingerContacts {
+    fn finger_contact_points<M: ModelType>(&self, d: &MjData<M>) -> FingerContacts {
         let object_from_sim = self.body_pose(d, self.ids.object_body).inverse();
         let mut out = FingerContacts::default();
         for c in d.contact() {
@@ -262,9 +285,9 @@ impl TrialScene {
 
     /// Runs one trial of the grasp `object_from_grasp` whose jaws approach `open_width_m`
     /// apart. `data` is any `MjData` of this scene's model; it is reset first.
-    pub fn run_trial(
+    pub fn run_trial<M: ModelType>(
         &self,
-        data: &mut Data<'_>,
+        data: &mut MjData<M>,
         object_from_grasp: &Pose,
         open_width_m: f64,
     ) -> TrialOutcome {
@@ -276,9 +299,9 @@ impl TrialScene {
     /// fingers stopped closing (empty when the trial ended before closing), for judging
     /// which part a grasp holds (part-specific success). Recording only reads the state, so
     /// the outcome is the same as `run_trial`'s.
-    pub fn run_trial_with_contacts(
+    pub fn run_trial_with_contacts<M: ModelType>(
         &self,
-        data: &mut Data<'_>,
+        data: &mut MjData<M>,
         object_from_grasp: &Pose,
         open_width_m: f64,
     ) -> (TrialOutcome, FingerContacts) {
@@ -289,25 +312,46 @@ impl TrialScene {
 
     /// The trial itself: the penetration check at the grasp pose, then approach, close and
     /// lift-shake-hold ([`Run`]), stopping at the first failure.
-    fn trial(
+    fn trial<M: ModelType>(
         &self,
-        data: &mut Data<'_>,
+        data: &mut MjData<M>,
         object_from_grasp: &Pose,
         open_width_m: f64,
         contacts: &mut FingerContacts,
     ) -> TrialOutcome {
-        let t = &self.params.trial;
-        let mut out = TrialOutcome {
-            success: false,
-            failure: None,
-            lift_m: 0.0,
-            slip_m: 0.0,
-            finger_contacts: 0,
-            closing_width_m: open_width_m,
-            drop_time_s: None,
-            sim_time_s: 0.0,
-            steps: 0,
+        let mut out = TrialOutcome::not_started(open_width_m);
+        let (mut run, pre, open_w) = match self.begin(data, object_from_grasp, open_width_m) {
+            Ok(started) => started,
+            Err(reason) => {
+                out.failure = Some(reason);
+                return out;
+            }
         };
+        let phases = run
+            .approach(&pre, object_from_grasp)
+            .and_then(|()| run.close(open_w, &mut out, contacts))
+            .and_then(|()| run.lift_shake_hold(object_from_grasp, &mut out));
+        match phases {
+            Err(Failure {
+                reason,
+                drop_time_s,
+            }) => run.fail(&mut out, reason, drop_time_s),
+            Ok(()) => run.finish(&mut out),
+        }
+        out
+    }
+
+    /// Everything before the approach, shared by the trial and the physics probes
+    /// (`crate::probe`): resets `data`, checks for an initial penetration at the grasp pose
+    /// with open fingers, and places the open hand at the pre-grasp pose with the object
+    /// supported. Returns the run, the pre-grasp pose and the clamped opening.
+    pub(crate) fn begin<'s, 'd, M: ModelType>(
+        &'s self,
+        data: &'d mut MjData<M>,
+        object_from_grasp: &Pose,
+        open_width_m: f64,
+    ) -> Result<(Run<'s, 'd, M>, Pose, f64), FailureReason> {
+        let t = &self.params.trial;
         data.reset();
         let open_w = open_width_m.clamp(0.0, self.gripper.max_opening_m);
         let approach = object_from_grasp.rotation * Vector3::x();
@@ -324,36 +368,24 @@ impl TrialScene {
         data.forward();
         let (_, depth) = self.contacts(data);
         if depth > t.penetration_tolerance_m {
-            out.failure = Some(FailureReason::InitialPenetration);
-            return out;
+            return Err(FailureReason::InitialPenetration);
         }
         self.set_palm(data, &pre);
         self.set_target(data, &pre);
         data.forward();
 
         self.support(data, true);
-        let mut run = Run {
+        let run = Run {
             scene: self,
             object_start: data.xpos()[self.ids.object_body],
             data,
             steps: 0,
         };
-        let phases = run
-            .approach(&pre, object_from_grasp)
-            .and_then(|()| run.close(open_w, &mut out, contacts))
-            .and_then(|()| run.lift_shake_hold(object_from_grasp, &mut out));
-        match phases {
-            Err(Failure {
-                reason,
-                drop_time_s,
-            }) => run.fail(&mut out, reason, drop_time_s),
-            Ok(()) => run.finish(&mut out),
-        }
-        out
+        Ok((run, pre, open_w))
     }
 
     /// Places the free palm at `pose` directly (before the weld pulls it anywhere).
-    fn set_palm(&self, d: &mut Data<'_>, pose: &Pose) {
+    fn set_palm<M: ModelType>(&self, d: &mut MjData<M>, pose: &Pose) {
         let ids = &self.ids;
         let v = pose.translation.vector;
         let q = mj_quat(&pose.rotation);
@@ -364,9 +396,10 @@ impl TrialScene {
 
     /// Holds the object against gravity until the lift, as a table would (`on`), or lets
     /// it go.
-    fn support(&self, d: &mut Data<'_>, on: bool) {
+    pub(crate) fn support<M: ModelType>(&self, d: &mut MjData<M>, on: bool) {
+        // The model's mass, not `self.mass_kg`: a robust trial runs on a perturbed model.
         let f = if on {
-            self.up * (self.mass_kg * 9.81)
+            self.up * (d.model().body_mass()[self.ids.object_body] * 9.81)
         } else {
             Vector3::zeros()
         };
@@ -375,8 +408,8 @@ impl TrialScene {
 }
 
 /// How a trial phase failed: the reason, and when the object was lost (lift or shake).
-struct Failure {
-    reason: FailureReason,
+pub(crate) struct Failure {
+    pub(crate) reason: FailureReason,
     drop_time_s: Option<f64>,
 }
 
@@ -391,18 +424,18 @@ impl From<FailureReason> for Failure {
 
 /// One trial past the penetration check: the simulation it steps and what every phase
 /// needs to report an outcome.
-struct Run<'s, 'd, 'm> {
-    scene: &'s TrialScene,
-    data: &'d mut Data<'m>,
+pub(crate) struct Run<'s, 'd, M: ModelType> {
+    pub(crate) scene: &'s TrialScene,
+    pub(crate) data: &'d mut MjData<M>,
     /// Simulation steps taken so far.
-    steps: u32,
+    pub(crate) steps: u32,
     /// The object body's world position when the gripper started its approach.
     object_start: [f64; 3],
 }
 
-impl Run<'_, '_, '_> {
+impl<M: ModelType> Run<'_, '_, M> {
     /// One simulation step; an unstable state fails the trial.
-    fn step(&mut self) -> Result<(), Failure> {
+    pub(crate) fn step(&mut self) -> Result<(), Failure> {
         self.data.step();
         self.steps += 1;
         if self.scene.unstable(self.data) {
@@ -419,7 +452,7 @@ impl Run<'_, '_, '_> {
     }
 
     /// The open hand moves from the pre-grasp pose `pre` to the grasp along a smoothstep.
-    fn approach(&mut self, pre: &Pose, object_from_grasp: &Pose) -> Result<(), Failure> {
+    pub(crate) fn approach(&mut self, pre: &Pose, object_from_grasp: &Pose) -> Result<(), Failure> {
         let t = &self.scene.params.trial;
         let n_approach = (t.approach_time_s / t.timestep_s).ceil().max(1.0) as u32;
         for i in 1..=n_approach {
@@ -433,11 +466,23 @@ impl Run<'_, '_, '_> {
 
     /// Closes until the fingers stop (or time runs out), then records the closing width and
     /// the finger contacts; fails as missed unless both fingers touch the object.
-    fn close(
+    pub(crate) fn close(
         &mut self,
         open_w: f64,
         out: &mut TrialOutcome,
         contacts: &mut FingerContacts,
+    ) -> Result<(), Failure> {
+        self.close_with(open_w, out, contacts, &mut |_| {})
+    }
+
+    /// [`Self::close`], calling `watch` after every step (it only reads the state, so the
+    /// steps are the trial's).
+    pub(crate) fn close_with(
+        &mut self,
+        open_w: f64,
+        out: &mut TrialOutcome,
+        contacts: &mut FingerContacts,
+        watch: &mut dyn FnMut(&Self),
     ) -> Result<(), Failure> {
         let scene = self.scene;
         let t = &scene.params.trial;
@@ -456,6 +501,7 @@ impl Run<'_, '_, '_> {
             };
             scene.set_hand(self.data, true, open_w, share);
             self.step()?;
+            watch(self);
             if i >= n_min && scene.settled(self.data) {
                 break;
             }

@@ -23,7 +23,7 @@ pub mod text;
 pub mod tree;
 
 pub use error::{SourceError, check_model_id};
-pub use mesh_folder::{PartMap, SIDECAR_FILE, SizeRule, scan_mesh_folder};
+pub use mesh_folder::{MassRule, PartMap, SIDECAR_FILE, SizeRule, UpAxis, scan_mesh_folder};
 pub use obj::{DEFAULT_MAX_TRIANGLES, ObjGroup, ObjMesh, ReadOptions, read_obj, write_obj};
 pub use shapenet::{
     Annotation, LoadedObject, ObjectSource, PartVariant, Scan, ScanIssue, ShapeNetLayout,

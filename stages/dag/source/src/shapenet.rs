@@ -30,7 +30,7 @@ use langshape_geometry::mesh::CleanReport;
 use langshape_schema::{CATEGORIES, Category, category_by_name, category_by_synset};
 
 use crate::error::{SourceError, check_model_id, read_file};
-use crate::mesh_folder::{self, PartMap, SizeRule};
+use crate::mesh_folder::{self, MassRule, PartMap, SizeRule, UpAxis};
 use crate::obj::{ObjMesh, ReadOptions, read_obj};
 use crate::text;
 
@@ -107,6 +107,10 @@ pub struct ObjectSource {
     pub part_map: Option<PartMap>,
     /// How the object's metric size is chosen (a mesh folder may keep the mesh's own).
     pub size: SizeRule,
+    /// How the object's mass is chosen (a mesh folder may give it).
+    pub mass: MassRule,
+    /// The mesh file's up axis; [`load`] turns it to +y (a mesh folder may declare it).
+    pub up: UpAxis,
 }
 
 impl ObjectSource {
@@ -486,6 +490,8 @@ impl ObjectScan<'_> {
             ground_truth_path,
             part_map: None,
             size: SizeRule::CategoryRange(None),
+            mass: MassRule::CategoryRange(None),
+            up: UpAxis::PlusY,
         });
     }
 }
@@ -624,6 +630,11 @@ fn read_splits(
 /// kept faces), its annotation and its ground truth when there is one.
 pub fn load(obj: &ObjectSource, options: &ReadOptions) -> Result<LoadedObject, SourceError> {
     let ObjMesh { mut mesh, groups } = read_obj(&obj.mesh_path, options)?;
+    if obj.up != UpAxis::PlusY {
+        for v in &mut mesh.vertices {
+            *v = obj.up.to_y_up(*v);
+        }
+    }
     let raw_faces = mesh.triangles.len();
     // Cleaning first: a mesh of nothing but degenerate faces is the problem to report, not
     // whatever per-face file goes with it. `groups` still index the file's faces.

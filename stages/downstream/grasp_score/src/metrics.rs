@@ -5,6 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use langshape_geometry::stats::roc_auc;
+
 use crate::ScoreError;
 
 /// Metrics of one evaluation; rates are None where their denominator is 0.
@@ -78,36 +80,17 @@ pub fn score_metrics(
         accuracy: (tp + tn) as f64 / n as f64,
         precision: ratio(tp, tp + fp),
         recall: ratio(tp, positives),
-        auc: auc(probabilities, labels),
+        auc: roc_auc(
+            &probabilities
+                .iter()
+                .zip(labels)
+                .map(|(&p, &y)| (f64::from(p), y))
+                .collect::<Vec<_>>(),
+        ),
         groups: g,
         top1_success_rate: ratio(top1, g),
         random_success_rate: (g > 0).then(|| random / g as f64),
     })
-}
-
-/// ROC AUC by the rank-sum (Mann-Whitney) formula with average ranks for ties.
-fn auc(p: &[f32], y: &[bool]) -> Option<f64> {
-    let pos = y.iter().filter(|&&v| v).count();
-    let neg = y.len() - pos;
-    if pos == 0 || neg == 0 {
-        return None;
-    }
-    let mut order: Vec<usize> = (0..p.len()).collect();
-    order.sort_by(|&a, &b| p[a].total_cmp(&p[b]));
-    let mut rank_sum_pos = 0.0f64;
-    let mut i = 0;
-    while i < order.len() {
-        let mut j = i;
-        while j + 1 < order.len() && p[order[j + 1]] == p[order[i]] {
-            j += 1;
-        }
-        // ranks i+1 ..= j+1 share their average
-        let avg = (i + j) as f64 / 2.0 + 1.0;
-        rank_sum_pos += avg * order[i..=j].iter().filter(|&&k| y[k]).count() as f64;
-        i = j + 1;
-    }
-    let u = rank_sum_pos - (pos * (pos + 1)) as f64 / 2.0;
-    Some(u / (pos * neg) as f64)
 }
 
 #[cfg(test)]

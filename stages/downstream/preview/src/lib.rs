@@ -66,6 +66,9 @@ pub struct GraspGlyph {
     pub open_width_m: f64,
     /// Its label, which picks the outline colour.
     pub outcome: Outcome,
+    /// Its robust success probability, when it has one: the outline colour instead, with
+    /// [`Scene::colour_by_robust`].
+    pub robust_probability: Option<f64>,
 }
 
 /// A part in the legend; its colour is its position in `Scene::parts`.
@@ -129,6 +132,9 @@ pub struct Scene<'a> {
     pub gripper: GripperConfig,
     /// The instruction under the picture; `None` leaves the caption out.
     pub caption: Option<Caption>,
+    /// Colour outlines by robust success probability (red 0 to green 1) where a grasp has
+    /// one, rather than by the nominal outcome.
+    pub colour_by_robust: bool,
 }
 
 /// Output size and quality.
@@ -192,6 +198,32 @@ pub fn part_colour(parts: &[LegendPart], label: u8) -> [u8; 3] {
         .iter()
         .position(|p| p.label == label)
         .map_or(UNKNOWN_PART, |i| PART_PALETTE[i % PART_PALETTE.len()])
+}
+
+/// Outline colour of a grasp with robust success probability `p` in [0, 1]: the failure red
+/// through amber to the success green.
+pub fn robust_colour(p: f64) -> [u8; 3] {
+    const AMBER: [u8; 3] = [230, 160, 20];
+    let p = if p.is_finite() {
+        p.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let (a, b, t) = if p < 0.5 {
+        (FAILURE_COLOUR, AMBER, p * 2.0)
+    } else {
+        (AMBER, SUCCESS_COLOUR, p * 2.0 - 1.0)
+    };
+    let mix = |i: usize| (f64::from(a[i]) + (f64::from(b[i]) - f64::from(a[i])) * t).round() as u8;
+    [mix(0), mix(1), mix(2)]
+}
+
+/// The colour a grasp is outlined in.
+pub fn glyph_colour(scene: &Scene, g: &GraspGlyph) -> [u8; 3] {
+    match g.robust_probability {
+        Some(p) if scene.colour_by_robust => robust_colour(p),
+        _ => outcome_colour(g.outcome),
+    }
 }
 
 /// The outline colour of a grasp outcome.
@@ -405,6 +437,18 @@ fn draw_sidebar(canvas: &mut Canvas, scene: &Scene, panel_h_px: usize) {
         );
         y += LINE_PX + 6;
     }
+    if scene.colour_by_robust {
+        // The outline colours are robust probabilities: a 0..1 ramp says which is which.
+        let (x0, w) = (PAD_PX + 1, SIDEBAR_W_PX - 2 * PAD_PX - 2);
+        for k in 0..w {
+            let c = robust_colour(k as f64 / (w - 1).max(1) as f64);
+            canvas.fill_rect(x0 + k, y + 2, 1, CELL_PX - 6, c);
+        }
+        y += LINE_PX;
+        canvas.text(PAD_PX, y, "robust p 0", 1, MUTED, false);
+        canvas.text(right - text::text_width_px("1", 1), y, "1", 1, MUTED, false);
+        y += LINE_PX;
+    }
     let max_chars = (SIDEBAR_W_PX - 2 * PAD_PX) / text::GLYPH_PX;
     for line in text::wrap(&scene.grasp_note, max_chars) {
         canvas.text(PAD_PX, y, &line, 1, MUTED, false);
@@ -485,6 +529,7 @@ mod tests {
 
     fn scene<'a>(pts: &'a [[f32; 3]], nrm: &'a [[f32; 3]], lab: &'a [u8]) -> Scene<'a> {
         let grasp = |x: f64, o: Outcome| GraspGlyph {
+            robust_probability: None,
             object_from_grasp: Pose::from_parts(
                 Translation3::new(x, 0.05, 0.0),
                 UnitQuaternion::identity(),
@@ -517,6 +562,7 @@ mod tests {
                 unlabelled: 0,
             },
             grasp_note: String::new(),
+            colour_by_robust: false,
             gripper: GripperConfig::default(),
             caption: Some(Caption {
                 heading: "known_all, imperative: handle".into(),
@@ -524,6 +570,18 @@ mod tests {
                 part_label: Some(36),
             }),
         }
+    }
+
+    #[test]
+    fn robust_colours_run_from_failure_red_to_success_green() {
+        assert_eq!(robust_colour(0.0), FAILURE_COLOUR);
+        assert_eq!(robust_colour(1.0), SUCCESS_COLOUR);
+        assert_eq!(robust_colour(f64::NAN), FAILURE_COLOUR);
+        assert_eq!(robust_colour(7.0), SUCCESS_COLOUR);
+        // Green rises and red falls as the probability does.
+        let g: Vec<[u8; 3]> = (0..=8).map(|k| robust_colour(f64::from(k) / 8.0)).collect();
+        assert!(g.windows(2).all(|w| w[1][1] >= w[0][1]), "{g:?}");
+        assert!(g[4..].windows(2).all(|w| w[1][0] <= w[0][0]), "{g:?}");
     }
 
     #[test]

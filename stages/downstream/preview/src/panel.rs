@@ -7,7 +7,7 @@ use nalgebra::{Point3, Vector3};
 
 use crate::camera::{self, Camera, Viewport};
 use crate::raster::{self, Frame};
-use crate::{PART_PALETTE, PreviewError, Scene, TABLE_GRID_M, UNKNOWN_PART, outcome_colour};
+use crate::{PART_PALETTE, PreviewError, Scene, TABLE_GRID_M, UNKNOWN_PART, glyph_colour};
 
 /// Background gradient of the panel, top to bottom.
 const PANEL_TOP: [u8; 3] = [250, 250, 248];
@@ -219,7 +219,7 @@ fn draw_grasps(frame: &mut Frame, scene: &Scene, vp_ss: &Viewport, ss: usize) {
     let cam = &scene.camera;
     for g in &scene.grasps {
         let camera_from_grasp = cam.camera_from_object * g.object_from_grasp;
-        let colour = outcome_colour(g.outcome);
+        let colour = glyph_colour(scene, g);
         let [left, right, palm] = scene.gripper.boxes(g.open_width_m);
         let palm = front_of_palm(&palm);
         let mut segment = |a: Point3<f64>, b: Point3<f64>| {

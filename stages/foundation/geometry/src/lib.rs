@@ -11,6 +11,7 @@ pub mod parry_bridge;
 pub mod rng;
 pub mod sample;
 pub mod shapes;
+pub mod stats;
 
 pub use frames::{Pose, Similarity, pose_from_row_major, pose_to_row_major};
 pub use mesh::{Aabb3, Mesh, MeshError, MeshStats};

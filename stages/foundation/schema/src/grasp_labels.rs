@@ -49,7 +49,7 @@ pub struct GraspLabelRecord {
     pub sim_steps: u32,
     /// The sampler's force-closure friction of this grasp (copied for analysis).
     pub force_closure_mu: f64,
-    /// Simulated object: mass (mesh volume x density), friction, density, convex pieces.
+    /// Simulated object mass (the objects table's `mass_kg`).
     pub mass_kg: f64,
     /// Simulated sliding friction coefficient of object and fingers.
     pub friction: f64,
@@ -57,6 +57,14 @@ pub struct GraspLabelRecord {
     pub density_kg_m3: f64,
     /// VHACD convex pieces of the object's collision model.
     pub convex_pieces: u32,
+    /// Perturbed re-executions of the grasp (pose, friction, mass, centre of mass), the K of
+    /// `[grasp_label.robust] trials`; 0 when robust labels are off.
+    pub robust_trials: u32,
+    /// How many of them held the object.
+    pub robust_successes: u32,
+    /// `robust_successes / robust_trials`: the grasp's success probability under what a robot
+    /// does not know exactly; null when `robust_trials` is 0.
+    pub robust_success_probability: Option<f64>,
 }
 
 /// Schema of the `grasp_labels` table.
@@ -79,6 +87,9 @@ pub fn grasp_labels_schema() -> SchemaRef {
         f("friction", DataType::Float64, false),
         f("density_kg_m3", DataType::Float64, false),
         f("convex_pieces", DataType::UInt32, false),
+        f("robust_trials", DataType::UInt32, false),
+        f("robust_successes", DataType::UInt32, false),
+        f("robust_success_probability", DataType::Float64, true),
     ]))
 }
 
@@ -117,6 +128,11 @@ pub fn grasp_labels_to_batch(rows: &[GraspLabelRecord]) -> Result<RecordBatch, T
         f64s(|r| r.friction),
         f64s(|r| r.density_kg_m3),
         u32s(|r| r.convex_pieces),
+        u32s(|r| r.robust_trials),
+        u32s(|r| r.robust_successes),
+        Arc::new(Float64Array::from_iter(
+            rows.iter().map(|r| r.robust_success_probability),
+        )),
     ];
     Ok(RecordBatch::try_new(grasp_labels_schema(), columns)?)
 }
@@ -135,6 +151,11 @@ pub fn grasp_labels_from_batch(b: &RecordBatch) -> Result<Vec<GraspLabelRecord>,
         u32c("convex_pieces")?,
     );
     let success = col::<BooleanArray>(b, "success", "bool")?;
+    let (robust_trials, robust_successes, robust_p) = (
+        u32c("robust_trials")?,
+        u32c("robust_successes")?,
+        f64c("robust_success_probability")?,
+    );
     let (lift, slip, width, drop, time) = (
         f64c("lift_m")?,
         f64c("slip_m")?,
@@ -167,6 +188,9 @@ pub fn grasp_labels_from_batch(b: &RecordBatch) -> Result<Vec<GraspLabelRecord>,
             friction: friction.value(i),
             density_kg_m3: density.value(i),
             convex_pieces: pieces.value(i),
+            robust_trials: robust_trials.value(i),
+            robust_successes: robust_successes.value(i),
+            robust_success_probability: (!robust_p.is_null(i)).then(|| robust_p.value(i)),
         })
         .collect())
 }
@@ -196,6 +220,9 @@ mod tests {
             friction: 0.5,
             density_kg_m3: 400.0,
             convex_pieces: 12,
+            robust_trials: if success { 8 } else { 0 },
+            robust_successes: if success { 6 } else { 0 },
+            robust_success_probability: success.then_some(0.75),
         };
         let rows = vec![row(true), row(false)];
         let b = grasp_labels_to_batch(&rows).unwrap();

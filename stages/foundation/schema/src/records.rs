@@ -78,6 +78,11 @@ pub struct ObjectRecord {
     /// Where `scale` came from: `category_range` (drawn from the manifest's `[scale]`),
     /// `native` (the mesh's own metric size) or `given` (a mesh-folder entry's `scale`).
     pub scale_source: String,
+    /// The object's mass as the MuJoCo trials simulate it, kg.
+    pub mass_kg: f64,
+    /// Where `mass_kg` came from: `category_range` (drawn from the category's range, at the
+    /// size's quantile when the size was drawn too) or `given` (a mesh-folder entry's).
+    pub mass_source: String,
 }
 
 /// Which kind of observation a cloud row is.

@@ -104,6 +104,8 @@ pub fn objects_schema() -> SchemaRef {
         f("annotation_agreement", DataType::Float64, false),
         f("lost_parts", list(DataType::UInt8), false),
         f("scale_source", DataType::Utf8, false),
+        f("mass_kg", DataType::Float64, false),
+        f("mass_source", DataType::Utf8, false),
     ]))
 }
 
@@ -287,6 +289,8 @@ pub fn objects_to_batch(rows: &[ObjectRecord]) -> Result<RecordBatch, TableError
         f64s(|r| r.annotation_agreement),
         Arc::new(list_u8(&lost)),
         strings(rows.iter().map(|r| r.scale_source.as_str())),
+        f64s(|r| r.mass_kg),
+        strings(rows.iter().map(|r| r.mass_source.as_str())),
     ];
     Ok(RecordBatch::try_new(objects_schema(), columns)?)
 }
@@ -439,6 +443,8 @@ pub fn objects_from_batch(b: &RecordBatch) -> Result<Vec<ObjectRecord>, TableErr
     let lost = col::<ListArray>(b, "lost_parts", "list<uint8>")?;
     let lost_values = list_values::<UInt8Array>(lost, "lost_parts", "list<uint8>")?;
     let scale_source = str_col(b, "scale_source")?;
+    let mass = f64_col(b, "mass_kg")?;
+    let mass_source = str_col(b, "mass_source")?;
     let mut out = Vec::with_capacity(b.num_rows());
     for i in 0..b.num_rows() {
         let p = parts.value(i);
@@ -519,6 +525,8 @@ pub fn objects_from_batch(b: &RecordBatch) -> Result<Vec<ObjectRecord>, TableErr
             annotation_agreement: ann.value(i),
             lost_parts: lost_values.values()[row_range(lost, i)].to_vec(),
             scale_source: scale_source.value(i).to_string(),
+            mass_kg: mass.value(i),
+            mass_source: mass_source.value(i).to_string(),
         });
     }
     Ok(out)
@@ -700,6 +708,8 @@ mod tests {
             annotation_agreement: 0.98,
             lost_parts: vec![36],
             scale_source: "native".into(),
+            mass_kg: 0.3,
+            mass_source: "given".into(),
         }
     }
 

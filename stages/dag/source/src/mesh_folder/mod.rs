@@ -29,12 +29,15 @@
 //! [categories.hammer]
 //! parts = ["head", "handle"]
 //! size_m = [0.25, 0.35]   # longest side, metres; needed unless its entries keep their size
+//! mass_kg = [0.4, 0.7]    # needed unless every entry gives its own mass_kg
 //!
 //! # A metric scan keeps its own size (`native`: OBJ units are metres), or a given scale
 //! # (`scale = 0.001` for millimetres); by default the size is drawn from the category range.
 //! [objects.ycb_hammer]
 //! category = "hammer"
 //! size = "native"
+//! mass_kg = 0.665         # optional: this object's mass (kg)
+//! up = "+z"               # optional: the file's up axis (default +y, ShapeNet's)
 //! ```
 //!
 //! Rules, checked strictly (every error names `parts.toml` and the key at fault):
@@ -70,6 +73,11 @@ use crate::error::{SourceError, check_model_id, read_file};
 use crate::obj::ObjGroup;
 use crate::shapenet::{ObjectSource, SPLITS, Scan, ScanIssue, SourceKind, sorted_dir};
 
+mod rules;
+
+pub use rules::{MassRule, SizeRule, UpAxis};
+use rules::{check_range, mass_rule, size_rule};
+
 /// File name of the side-car.
 pub const SIDECAR_FILE: &str = "parts.toml";
 
@@ -89,11 +97,12 @@ struct CategoryFile {
     parts: Vec<String>,
     synset: Option<String>,
     size_m: Option<[f64; 2]>,
+    mass_kg: Option<[f64; 2]>,
 }
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct EntryFile {
+pub(super) struct EntryFile {
     category: String,
     #[serde(default)]
     groups: BTreeMap<String, String>,
@@ -101,29 +110,8 @@ struct EntryFile {
     split: Option<String>,
     size: Option<String>,
     scale: Option<f64>,
-}
-
-/// How an object's metric size is chosen.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum SizeRule {
-    /// The longest side is drawn from a range: the side-car's `size_m` for a declared
-    /// category, the manifest's `[scale]` for a built-in one (`None`).
-    CategoryRange(Option<[f64; 2]>),
-    /// The mesh's units are metres: scale 1.
-    Native,
-    /// Mesh units times this factor are metres.
-    Given(f64),
-}
-
-impl SizeRule {
-    /// The `scale_source` column's value.
-    pub fn source_name(&self) -> &'static str {
-        match self {
-            SizeRule::CategoryRange(_) => "category_range",
-            SizeRule::Native => "native",
-            SizeRule::Given(_) => "given",
-        }
-    }
+    mass_kg: Option<f64>,
+    up: Option<String>,
 }
 
 /// The resolved group -> GLOBAL label mapping of one side-car entry.
@@ -146,6 +134,15 @@ struct Entry {
     map: PartMap,
     split: Option<String>,
     size: SizeRule,
+    mass: MassRule,
+    up: UpAxis,
+}
+
+/// The side-car's ranges of its declared categories, by name.
+#[derive(Default)]
+struct Ranges {
+    size_m: BTreeMap<String, [f64; 2]>,
+    mass_kg: BTreeMap<String, [f64; 2]>,
 }
 
 /// `objects.<name>` with the name quoted when TOML needs it.
@@ -178,74 +175,17 @@ pub fn part_label(category: &Category, part: &str) -> Option<u8> {
         .map(|i| category.first_label + i as u8)
 }
 
-/// The size rule of one entry (`size`, `scale`, and the category's `size_m`).
-fn size_rule(
-    sidecar: &Path,
-    key: &str,
-    category: &Category,
-    entry: &EntryFile,
-    sizes: &BTreeMap<String, [f64; 2]>,
-) -> Result<SizeRule, SourceError> {
-    if let Some(f) = entry.scale
-        && !(f.is_finite() && f > 0.0 && f <= 1000.0)
-    {
-        return Err(sidecar_err(
-            sidecar,
-            format!("{key}.scale"),
-            format!("must be a factor from mesh units to metres in (0, 1000], got {f}"),
-        ));
-    }
-    match (entry.size.as_deref(), entry.scale) {
-        (None | Some("native"), Some(f)) => Ok(SizeRule::Given(f)),
-        (Some("native"), None) => Ok(SizeRule::Native),
-        (Some("category"), Some(_)) => Err(sidecar_err(
-            sidecar,
-            format!("{key}.scale"),
-            "a given scale keeps the mesh's size; leave out size = \"category\" or the scale"
-                .into(),
-        )),
-        (None | Some("category"), None) => {
-            if category.is_builtin() {
-                return Ok(SizeRule::CategoryRange(None));
-            }
-            match sizes.get(category.name) {
-                Some(r) => Ok(SizeRule::CategoryRange(Some(*r))),
-                None => Err(sidecar_err(
-                    sidecar,
-                    format!("{key}.size"),
-                    format!(
-                        "{c} is a declared category without a size range: add size_m = [min, max] to [categories.{c}], or keep the meshes' own size with size = \"native\"",
-                        c = category.name
-                    ),
-                )),
-            }
-        }
-        (Some(other), _) => Err(sidecar_err(
-            sidecar,
-            format!("{key}.size"),
-            format!("`{other}` is not `category` or `native`"),
-        )),
-    }
-}
-
-/// Installs the side-car's `[categories]` for this process and returns their size ranges.
+/// Installs the side-car's `[categories]` for this process and returns their ranges.
 fn declare_categories(
     sidecar: &Path,
     categories: BTreeMap<String, CategoryFile>,
-) -> Result<BTreeMap<String, [f64; 2]>, SourceError> {
+) -> Result<Ranges, SourceError> {
     let mut decls = Vec::with_capacity(categories.len());
-    let mut sizes = BTreeMap::new();
+    let mut ranges = Ranges::default();
     for (name, c) in categories {
         let key = format!("categories.{name:?}");
-        if let Some([lo, hi]) = c.size_m
-            && !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi && hi <= 10.0)
-        {
-            return Err(sidecar_err(
-                sidecar,
-                format!("{key}.size_m"),
-                format!("must be [min, max] metres with 0 < min <= max <= 10, got [{lo}, {hi}]"),
-            ));
-        }
+        check_range(sidecar, format!("{key}.size_m"), c.size_m, 10.0, "metres")?;
+        check_range(sidecar, format!("{key}.mass_kg"), c.mass_kg, 100.0, "kg")?;
         let decl = CategoryDecl {
             synset: c
                 .synset
@@ -256,13 +196,16 @@ fn declare_categories(
         decl.check()
             .map_err(|e| sidecar_err(sidecar, key.clone(), e.to_string()))?;
         if let Some(r) = c.size_m {
-            sizes.insert(name, r);
+            ranges.size_m.insert(name.clone(), r);
+        }
+        if let Some(r) = c.mass_kg {
+            ranges.mass_kg.insert(name, r);
         }
         decls.push(decl);
     }
     user_categories::install(&decls)
         .map_err(|e| sidecar_err(sidecar, "categories".into(), e.to_string()))?;
-    Ok(sizes)
+    Ok(ranges)
 }
 
 fn resolve(
@@ -270,7 +213,7 @@ fn resolve(
     key: String,
     entry: EntryFile,
     require_listed_groups: bool,
-    sizes: &BTreeMap<String, [f64; 2]>,
+    ranges: &Ranges,
 ) -> Result<Entry, SourceError> {
     let category = category_by_name(&entry.category)
         .or_else(|| category_by_synset(&entry.category))
@@ -322,10 +265,23 @@ fn resolve(
             format!("`{s}` is not one of train, val, test"),
         ));
     }
-    let size = size_rule(sidecar, &key, category, &entry, sizes)?;
+    let size = size_rule(sidecar, &key, category, &entry, &ranges.size_m)?;
+    let mass = mass_rule(sidecar, &key, category, &entry, &ranges.mass_kg)?;
+    let up = match entry.up.as_deref() {
+        None => UpAxis::PlusY,
+        Some(u) => UpAxis::parse(u).ok_or_else(|| {
+            sidecar_err(
+                sidecar,
+                format!("{key}.up"),
+                format!("`{u}` is not one of +x, -x, +y, -y, +z, -z (the file's up axis)"),
+            )
+        })?,
+    };
     Ok(Entry {
         category,
         size,
+        mass,
+        up,
         map: PartMap {
             sidecar: sidecar.to_path_buf(),
             key,
@@ -375,14 +331,14 @@ pub fn scan_mesh_folder(root: &Path) -> Result<Scan, SourceError> {
     }
     let sidecar = root.join(SIDECAR_FILE);
     let file = read_sidecar(&sidecar)?;
-    let sizes = declare_categories(&sidecar, file.categories)?;
+    let ranges = declare_categories(&sidecar, file.categories)?;
     let default = file
         .default
-        .map(|e| resolve(&sidecar, "default".to_string(), e, false, &sizes))
+        .map(|e| resolve(&sidecar, "default".to_string(), e, false, &ranges))
         .transpose()?;
     let mut entries = BTreeMap::new();
     for (name, e) in file.objects {
-        let entry = resolve(&sidecar, object_key(&name), e, true, &sizes)?;
+        let entry = resolve(&sidecar, object_key(&name), e, true, &ranges)?;
         entries.insert(name, entry);
     }
 
@@ -482,6 +438,8 @@ pub fn scan_mesh_folder(root: &Path) -> Result<Scan, SourceError> {
             ground_truth_path: None,
             part_map: Some(entry.map.clone()),
             size: entry.size,
+            mass: entry.mass,
+            up: entry.up,
         });
     }
     Ok(out.finish())
@@ -532,245 +490,4 @@ pub fn face_labels(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::obj::ReadOptions;
-    use crate::shapenet::{Annotation, load};
-
-    const MUG: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n\
-        g Handle_geo\nf 1 2 3\nf 1 2 4\ng Cup\nf 1 3 4\ng body\nf 2 3 4\n";
-
-    fn folder(sidecar: &str, files: &[(&str, &str)]) -> tempfile::TempDir {
-        let dir = tempfile::tempdir().unwrap();
-        std::fs::write(dir.path().join(SIDECAR_FILE), sidecar).unwrap();
-        for (name, text) in files {
-            std::fs::write(dir.path().join(name), text).unwrap();
-        }
-        dir
-    }
-
-    fn sidecar_error(sidecar: &str) -> SourceError {
-        let dir = folder(sidecar, &[("m.obj", MUG)]);
-        let e = scan_mesh_folder(dir.path()).unwrap_err();
-        assert!(e.path().ends_with(SIDECAR_FILE), "{e}");
-        assert!(e.to_string().contains("parts.toml"), "{e}");
-        e
-    }
-
-    #[test]
-    fn groups_become_face_labels() {
-        let dir = folder(
-            "[objects.m]\ncategory = \"mug\"\nsplit = \"val\"\n\
-             [objects.m.groups]\nHandle_geo = \"handle\"\nCup = \"body\"\n\
-             [default]\ncategory = \"03797390\"\nunlabelled = \"body\"\n",
-            &[("m.obj", MUG), ("other.OBJ", MUG), ("notes.txt", "x")],
-        );
-        let s = scan_mesh_folder(dir.path()).unwrap();
-        assert!(s.issues.is_empty(), "{:?}", s.issues);
-        let ids: Vec<&str> = s.objects.iter().map(|o| o.object_id.as_str()).collect();
-        assert_eq!(ids, ["03797390/m", "03797390/other"]);
-        let m = &s.objects[0];
-        assert_eq!(m.kind, SourceKind::MeshFolder);
-        assert_eq!(m.split.as_deref(), Some("val"));
-        assert_eq!(m.points_path, dir.path().join(SIDECAR_FILE));
-        let got = load(m, &ReadOptions::default()).unwrap();
-        // Handle_geo -> handle (36), Cup -> body (37), `body` maps to itself.
-        assert_eq!(got.annotation, Annotation::FaceLabels(vec![36, 36, 37, 37]));
-        // The default maps nothing but `body`; the rest is `unlabelled`.
-        let got = load(&s.objects[1], &ReadOptions::default()).unwrap();
-        assert_eq!(got.annotation, Annotation::FaceLabels(vec![37, 37, 37, 37]));
-    }
-
-    /// The one set of declared categories this test process installs (a process holds one).
-    const DECLARED: &str = "[categories.hammer]\nparts = [\"head\", \"handle\"]\nsize_m = [0.25, 0.35]\n\
-        [categories.spoon]\nparts = [\"bowl\", \"handle\"]\n";
-
-    #[test]
-    fn declared_categories_and_sizes_resolve() {
-        let hammer = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\ng head\nf 1 2 3\ng grip\nf 1 2 4\n";
-        let dir = folder(
-            &format!(
-                "{DECLARED}[objects.h]\ncategory = \"hammer\"\n[objects.h.groups]\ngrip = \"handle\"\n\
-                 [objects.s]\ncategory = \"spoon\"\nsize = \"native\"\n\
-                 [objects.m]\ncategory = \"mug\"\nscale = 0.001\n"
-            ),
-            &[("h.obj", hammer), ("s.obj", MUG), ("m.obj", MUG)],
-        );
-        let s = scan_mesh_folder(dir.path()).unwrap();
-        let by: BTreeMap<&str, &ObjectSource> =
-            s.objects.iter().map(|o| (o.model_id.as_str(), o)).collect();
-        assert_eq!(by["h"].object_id, "hammer/h");
-        assert_eq!(by["h"].size, SizeRule::CategoryRange(Some([0.25, 0.35])));
-        assert_eq!(by["s"].size, SizeRule::Native);
-        assert_eq!(by["m"].size, SizeRule::Given(0.001));
-        let got = load(by["h"], &ReadOptions::default()).unwrap();
-        assert_eq!(got.annotation, Annotation::FaceLabels(vec![50, 51]));
-    }
-
-    #[test]
-    fn bad_declarations_and_sizes_are_named() {
-        let cases = [
-            (
-                "[categories.mug]\nparts = [\"x\"]\n",
-                "categories.\"mug\"",
-                "built-in",
-            ),
-            (
-                "[categories.hammer]\nparts = [\"head\"]\nsize_m = [0.3, 0.1]\n",
-                "size_m",
-                "0 < min <= max",
-            ),
-            (
-                &format!("{DECLARED}[default]\ncategory = \"spoon\"\n"),
-                "default.size",
-                "size_m = [min, max]",
-            ),
-            (
-                &format!("{DECLARED}[default]\ncategory = \"hammer\"\nsize = \"huge\"\n"),
-                "default.size",
-                "`huge`",
-            ),
-            (
-                &format!(
-                    "{DECLARED}[default]\ncategory = \"mug\"\nsize = \"category\"\nscale = 2.0\n"
-                ),
-                "default.scale",
-                "keeps the mesh's size",
-            ),
-            (
-                &format!("{DECLARED}[default]\ncategory = \"hammer\"\nscale = -1.0\n"),
-                "default.scale",
-                "(0, 1000]",
-            ),
-            (
-                "[default]\ncategory = \"wrench\"\n",
-                "default.category",
-                "[categories.wrench]",
-            ),
-        ];
-        for (text, key, want) in cases {
-            let e = sidecar_error(text).to_string();
-            assert!(e.contains(key) && e.contains(want), "{text}: {e}");
-        }
-    }
-
-    #[test]
-    fn labels_follow_cleaning() {
-        let text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n\
-            g handle\nf 1 2 3\nf 1 1 2\ng body\nf 3 2 1\nf 2 3 4\n";
-        let dir = folder("[default]\ncategory = \"mug\"\n", &[("m.obj", text)]);
-        let s = scan_mesh_folder(dir.path()).unwrap();
-        let got = load(&s.objects[0], &ReadOptions::default()).unwrap();
-        assert_eq!(got.clean.degenerate_removed, 1);
-        assert_eq!(got.clean.duplicates_removed, 1);
-        assert_eq!(got.kept_faces, vec![0, 3]);
-        assert_eq!(got.annotation, Annotation::FaceLabels(vec![36, 37]));
-    }
-
-    #[test]
-    fn unmapped_and_missing_groups_fail_at_load() {
-        let dir = folder("[default]\ncategory = \"mug\"\n", &[("m.obj", MUG)]);
-        let s = scan_mesh_folder(dir.path()).unwrap();
-        let e = load(&s.objects[0], &ReadOptions::default()).unwrap_err();
-        assert!(
-            matches!(&e, SourceError::UnmappedGroup { group, .. } if group == "Handle_geo"),
-            "{e}"
-        );
-        assert!(e.path().ends_with("m.obj"));
-        assert!(
-            e.to_string().contains("parts.toml") && e.to_string().contains("default"),
-            "{e}"
-        );
-
-        let dir = folder(
-            "[objects.m]\ncategory = \"mug\"\nunlabelled = \"body\"\n[objects.m.groups]\nHandel = \"handle\"\n",
-            &[("m.obj", MUG)],
-        );
-        let s = scan_mesh_folder(dir.path()).unwrap();
-        let e = load(&s.objects[0], &ReadOptions::default()).unwrap_err();
-        assert!(
-            matches!(&e, SourceError::BadSidecar { key: Some(k), .. } if k == "objects.m.groups.\"Handel\""),
-            "{e}"
-        );
-        assert!(e.to_string().contains("Handle_geo"), "{e}");
-    }
-
-    #[test]
-    fn sidecar_is_strict() {
-        let e = sidecar_error("[default]\ncategory = \"mug\"\ncolour = \"red\"\n");
-        assert!(e.to_string().contains("colour"), "{e}");
-        let e = sidecar_error("[defaults]\ncategory = \"mug\"\n");
-        assert!(e.to_string().contains("defaults"), "{e}");
-        let e = sidecar_error("[default]\ncategory = \"teapot\"\n");
-        assert!(
-            matches!(&e, SourceError::BadSidecar { key: Some(k), .. } if k == "default.category"),
-            "{e}"
-        );
-        let e = sidecar_error("[default]\ncategory = \"mug\"\n[default.groups]\nCup = \"blade\"\n");
-        assert!(
-            matches!(&e, SourceError::BadSidecar { key: Some(k), .. } if k == "default.groups.\"Cup\""),
-            "{e}"
-        );
-        assert!(e.to_string().contains("handle, body"), "{e}");
-        let e = sidecar_error("[default]\ncategory = \"mug\"\nunlabelled = \"lid\"\n");
-        assert!(e.to_string().contains("default.unlabelled"), "{e}");
-        let e = sidecar_error("[default]\ncategory = \"mug\"\nsplit = \"holdout\"\n");
-        assert!(e.to_string().contains("default.split"), "{e}");
-        let e = sidecar_error("[objects.ghost]\ncategory = \"mug\"\n");
-        assert!(e.to_string().contains("objects.ghost"), "{e}");
-        let e = sidecar_error("[default\n");
-        assert!(
-            matches!(e, SourceError::BadSidecar { key: None, .. }),
-            "{e}"
-        );
-
-        let dir = tempfile::tempdir().unwrap();
-        let e = scan_mesh_folder(dir.path()).unwrap_err();
-        assert!(matches!(e, SourceError::MissingFile { .. }), "{e}");
-        let e = scan_mesh_folder(&dir.path().join("none")).unwrap_err();
-        assert!(e.to_string().contains("source.root"), "{e}");
-    }
-
-    #[test]
-    fn scan_issues_for_duplicates_bad_names_and_missing_entries() {
-        let dir = folder(
-            "[objects.a]\ncategory = \"mug\"\n[objects.b]\ncategory = \"mug\"\n",
-            &[
-                ("a.obj", MUG),
-                ("a.OBJ", MUG),
-                ("b.obj", MUG),
-                ("c.obj", MUG),
-                (".hidden.obj", MUG),
-                ("x..y.obj", MUG),
-            ],
-        );
-        let s = scan_mesh_folder(dir.path()).unwrap();
-        let ids: Vec<&str> = s.objects.iter().map(|o| o.object_id.as_str()).collect();
-        assert_eq!(ids, ["03797390/b"]);
-        let dups: Vec<&ScanIssue> = s
-            .issues
-            .iter()
-            .filter(|i| matches!(i.error, SourceError::DuplicateModelId { .. }))
-            .collect();
-        assert_eq!(dups.len(), 2, "{:#?}", s.issues);
-        assert!(
-            dups.iter()
-                .all(|i| i.object_id.as_deref() == Some("03797390/a"))
-        );
-        assert!(
-            dups[0].error.to_string().contains("a.obj"),
-            "{}",
-            dups[0].error
-        );
-        let bad_ids = s
-            .issues
-            .iter()
-            .filter(|i| matches!(i.error, SourceError::BadModelId { .. }))
-            .count();
-        assert_eq!(bad_ids, 2, "{:#?}", s.issues);
-        assert!(s.issues.iter().any(|i| {
-            matches!(&i.error, SourceError::BadSidecar { key: Some(k), .. } if k == "objects.c")
-        }));
-        assert_eq!(s.issues.len(), 5, "{:#?}", s.issues);
-    }
-}
+mod tests;
