@@ -162,7 +162,7 @@ fn splits_card_and_validate_on_one_small_build() {
         "pandas",
         "DuckDB",
         "polars",
-        "load_dataset(\".\", \"language\"",
+        "load_dataset(os.getcwd(), \"language\"",
         "mlcroissant",
     ] {
         assert!(card.contains(reader), "{reader}");

@@ -1130,6 +1130,28 @@ fn robotiq_2f85_adapter_labels_every_grasp() {
         }
     }
     assert!(labels.iter().any(|l| l.success), "{labels:?}");
+    // The grasps were sampled for the 2F-85's own pads, measured from its MJCF (22 mm wide,
+    // about 85 mm open), not for the default jaw's 25.5 mm.
+    let copy: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("_state").join("manifest.json")).unwrap())
+            .unwrap();
+    let width = copy["gripper"]["finger_width_m"].as_f64().unwrap();
+    let opening = copy["gripper"]["max_opening_m"].as_f64().unwrap();
+    assert!((width - 0.022).abs() < 0.002, "{copy}");
+    assert!((0.07..0.1).contains(&opening), "{copy}");
+    // A [gripper] section beside the user gripper contradicts the measurement: refused.
+    let m2 = manifest(
+        tmp.path(),
+        "robotiq2",
+        &["mug"],
+        1,
+        &format!("{extra}\n[gripper]\nfinger_width_m = 0.03\n"),
+    );
+    let e = err(&["plan", m2.to_str().unwrap()]);
+    assert!(
+        e.contains("gripper") && e.contains("remove the [gripper] section"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -251,8 +251,10 @@ print(sentences.height)
 
 ```python
 # Hugging Face datasets: one config per table (this card's front matter), here or on the Hub
+import os
 from datasets import load_dataset
-language = load_dataset(".", "language", split="train")
+# This folder by its absolute path (`datasets` cannot name a dataset "."), or "user/repo".
+language = load_dataset(os.getcwd(), "language", split="train")
 print(len(language))
 ```
 

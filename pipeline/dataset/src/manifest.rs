@@ -245,7 +245,7 @@ impl Manifest {
 
     /// Parses and validates manifest text (`path` is only used in messages).
     pub fn parse(path: &Path, text: &str) -> Result<Self, ManifestError> {
-        let m: Manifest = toml::from_str(text).map_err(|e| {
+        let mut m: Manifest = toml::from_str(text).map_err(|e| {
             // `[source]` is an internally tagged enum: serde buffers it before choosing the
             // variant, so toml's error loses the key and points at the section. Name it here.
             match removed_key(text).or_else(|| diagnose_source(text)) {
@@ -261,7 +261,34 @@ impl Manifest {
             }
         })?;
         m.validate(path)?;
+        m.measure_user_gripper(path)?;
         Ok(m)
+    }
+
+    /// With a user gripper, `[gripper]` becomes its geometry measured from the MJCF, so the
+    /// sampler, the reachability checks and the previews use the jaw that executes the grasps.
+    fn measure_user_gripper(&mut self, path: &Path) -> Result<(), ManifestError> {
+        let Some(u) = &self.grasp_label.user_gripper else {
+            return Ok(());
+        };
+        let bad = |key: &str, problem: String| ManifestError::Invalid {
+            path: path.to_path_buf(),
+            key: key.to_string(),
+            problem,
+        };
+        if self.gripper != langshape_geometry::gripper::GripperConfig::default() {
+            return Err(bad(
+                "gripper",
+                "a user gripper's geometry is measured from its MJCF \
+                 ([grasp_label.user_gripper]); remove the [gripper] section"
+                    .into(),
+            ));
+        }
+        self.gripper = u
+            .measure()
+            .map_err(|e| bad("grasp_label.user_gripper", e.to_string()))?
+            .config;
+        Ok(())
     }
 
     fn validate(&self, path: &Path) -> Result<(), ManifestError> {

@@ -13,6 +13,7 @@
 pub mod contact_parts;
 pub mod decompose;
 pub mod error;
+pub mod measure;
 pub mod params;
 #[cfg(test)]
 mod probe;
@@ -24,6 +25,7 @@ pub mod user_gripper;
 pub use contact_parts::PartLookup;
 pub use decompose::{ConvexPiece, Decomposition, decompose};
 pub use error::LabelError;
+pub use measure::{FrameBox, MeasuredGripper, PadStation};
 pub use params::{LabelParams, TrialParams, VhacdParams};
 pub use robust::{Perturbation, RobustOutcome, RobustParams, RobustWorker};
 pub use scene::{TablePlane, TrialScene};

@@ -92,6 +92,8 @@ pub struct TrialScene {
     pub(crate) up: nalgebra::Vector3<f64>,
     /// The table plane's geom, when the scene has one.
     pub(crate) table_geom: Option<usize>,
+    /// A user gripper's measured jaw: where its pads travel while it closes.
+    pub(crate) user_measured: Option<crate::measure::MeasuredGripper>,
 }
 
 /// A table under the object (a placement's support plane), in the object frame: its unit
@@ -599,6 +601,7 @@ impl TrialScene {
             pieces: d.pieces.len(),
             up: table.map_or(nalgebra::Vector3::y(), |t| nalgebra::Vector3::from(t.up)),
             table_geom,
+            user_measured: None,
         })
     }
 
@@ -716,6 +719,7 @@ impl TrialScene {
             pieces: d.pieces.len(),
             up: table.map_or(nalgebra::Vector3::y(), |t| nalgebra::Vector3::from(t.up)),
             table_geom,
+            user_measured: Some(user.measure()?),
         })
     }
 

@@ -7,7 +7,7 @@
 use langshape_geometry::gripper::GripperConfig;
 use langshape_geometry::{Mesh, Pose, Similarity};
 use mujoco_rs::prelude::*;
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use crate::{Decomposition, FailureReason, LabelParams, TrialScene, UserGripper, decompose};
@@ -638,4 +638,113 @@ fn on_a_table_gravity_and_the_lift_follow_the_tables_up() {
         )
         .is_err()
     );
+}
+
+#[test]
+fn robotiq_2f85_is_measured_from_its_mjcf_and_its_pads_land_on_the_sampled_contacts() {
+    let user = robotiq_adapter(robotiq_2f85_mjcf());
+    let m = user.measure().unwrap();
+    let g = &m.config;
+    eprintln!("{m:?}");
+    // Menagerie's pads: two 22 x 8 x 18.75 mm boxes each, stacked to 37.5 mm; the jaw opens
+    // about 85 mm between them.
+    assert!((g.finger_width_m - 0.022).abs() < 0.002, "{g:?}");
+    assert!((g.finger_thickness_m - 0.008).abs() < 0.002, "{g:?}");
+    assert!((g.finger_length_m - 0.0375).abs() < 0.004, "{g:?}");
+    assert!((0.07..0.1).contains(&g.max_opening_m), "{g:?}");
+    assert!(m.closed_gap_m < 0.01, "{m:?}");
+    // Closed on a 5 cm cube at the grasp origin, each pad lands on its sampled contact
+    // (y = -/+ 25 mm in the grasp frame): the contact lies within 2 mm of the pad's patch.
+    let params = LabelParams {
+        user_gripper: Some(user),
+        ..LabelParams::default()
+    };
+    let d = decompose(&cube(0.025), &params.vhacd).unwrap();
+    let scene =
+        TrialScene::new(&d, crate::scene::mass_from_density(&d, 150.0), g, &params).unwrap();
+    let mut data = scene.make_data().unwrap();
+    let pose = top_down([0.0, 0.0, 0.0]);
+    let (out, contacts) = scene.run_trial_with_contacts(&mut data, &pose, g.max_opening_m);
+    assert!(out.success, "{out:?}");
+    let mut sides = Vec::new();
+    for (finger, points) in contacts.points_m.iter().enumerate() {
+        assert!(!points.is_empty(), "finger {finger} did not touch");
+        // The side of the closing axis this pad closed from.
+        let y: f64 = points
+            .iter()
+            .map(|q| (pose.inverse() * Point3::from(*q)).y)
+            .sum();
+        let side = y.signum();
+        sides.push(side);
+        let sampled = pose * Point3::new(0.0, side * 0.025, 0.0);
+        let off = patch_distance_m(points, &sampled);
+        assert!(
+            off < 0.002,
+            "finger {finger}: {:.1} mm off {points:?}",
+            off * 1e3
+        );
+    }
+    assert_ne!(sides[0], sides[1], "both pads on one side");
+}
+
+#[test]
+fn a_tcp_beside_the_pads_is_refused_naming_the_key() {
+    let mut user = robotiq_adapter(robotiq_2f85_mjcf());
+    user.tcp_offset_m = [0.0, 0.0, 0.25];
+    let e = user.measure().unwrap_err().to_string();
+    assert!(e.contains("tcp_offset_m") && e.contains("2f85.xml"), "{e}");
+}
+
+/// Distance from `p` to the axis-aligned box around the contact points (0 inside).
+fn patch_distance_m(points: &[[f64; 3]], p: &Point3<f64>) -> f64 {
+    let mut d2 = 0.0;
+    for k in 0..3 {
+        let lo = points.iter().map(|q| q[k]).fold(f64::INFINITY, f64::min);
+        let hi = points
+            .iter()
+            .map(|q| q[k])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let out = (lo - p[k]).max(p[k] - hi).max(0.0);
+        d2 += out * out;
+    }
+    d2.sqrt()
+}
+
+/// Regression: the 2F-85 needs about half a second to close from fully open onto a 1 cm box,
+/// longer than the default jaw's 0.2 s close, and its thin-object grasps were all "missed"
+/// (266 of 360 on a mug, a knife and a cap).
+#[test]
+fn a_user_jaw_slower_than_the_default_close_time_is_not_labelled_missed() {
+    let user = robotiq_adapter(robotiq_2f85_mjcf());
+    let measured = user.measure().unwrap();
+    assert!(
+        measured.close_time_s > LabelParams::default().trial.max_close_time_s,
+        "{measured:?}"
+    );
+    let params = LabelParams {
+        user_gripper: Some(user),
+        ..LabelParams::default()
+    };
+    let d = decompose(
+        &langshape_geometry::shapes::box_mesh([0.005, 0.03, 0.03]),
+        &params.vhacd,
+    )
+    .unwrap();
+    let scene = TrialScene::new(&d, 0.1, &measured.config, &params).unwrap();
+    let mut data = scene.make_data().unwrap();
+    let pose = top_down([0.0, 0.0, 0.0]);
+    let (out, contacts) = scene.run_trial_with_contacts(&mut data, &pose, 0.03);
+    assert!(out.success, "{out:?}");
+    assert!(out.closing_width_m < 0.03, "{out:?}");
+    // The pads' tips travel 13 mm along the approach while closing; the palm is moved back
+    // by that, so each pad still lands on its sampled contact (x = +-5 mm) within 2 mm.
+    for points in &contacts.points_m {
+        let side = points
+            .iter()
+            .map(|q| (pose.inverse() * Point3::from(*q)).y)
+            .sum::<f64>()
+            .signum();
+        let off = patch_distance_m(points, &(pose * Point3::new(0.0, side * 0.005, 0.0)));
+        assert!(off < 0.002, "{:.1} mm off: {points:?}", off * 1e3);
+    }
 }

@@ -320,6 +320,8 @@ impl TrialScene {
         contacts: &mut FingerContacts,
     ) -> TrialOutcome {
         let mut out = TrialOutcome::not_started(open_width_m);
+        let executed = self.executed_pose(object_from_grasp, open_width_m);
+        let object_from_grasp = &executed;
         let (mut run, pre, open_w) = match self.begin(data, object_from_grasp, open_width_m) {
             Ok(started) => started,
             Err(reason) => {
@@ -382,6 +384,20 @@ impl TrialScene {
             steps: 0,
         };
         Ok((run, pre, open_w))
+    }
+
+    /// Where the palm goes for the grasp `object_from_grasp` opened to `open_width_m`: the
+    /// grasp itself for the default jaw; for a user gripper, moved back along the approach (and
+    /// across the jaw) by the distance its pads travel between the open jaw, where the adapter's
+    /// grasp origin is defined, and this opening, so the pads meet the sampled contacts.
+    pub(crate) fn executed_pose(&self, object_from_grasp: &Pose, open_width_m: f64) -> Pose {
+        match &self.user_measured {
+            Some(m) => {
+                let [dx, dz] = m.pad_shift_m(open_width_m);
+                object_from_grasp * Translation3::new(-dx, 0.0, -dz)
+            }
+            None => *object_from_grasp,
+        }
     }
 
     /// Places the free palm at `pose` directly (before the weld pulls it anywhere).
@@ -491,7 +507,13 @@ impl<M: ModelType> Run<'_, '_, M> {
             Hand::Jaw { .. } => 0.0,
             Hand::User { .. } => USER_CLOSE_RAMP_S,
         };
-        let n_close = (t.max_close_time_s / dt).ceil().max(1.0) as u32;
+        // A user jaw may need longer than the default jaw to close: it gets the time it took to
+        // close on nothing (measured from its MJCF) after the ramp.
+        let close_s = match &scene.user_measured {
+            Some(m) => t.max_close_time_s.max(ramp_s + m.close_time_s),
+            None => t.max_close_time_s,
+        };
+        let n_close = (close_s / dt).ceil().max(1.0) as u32;
         let n_min = ((MIN_CLOSE_TIME_S.max(ramp_s)) / dt).ceil() as u32;
         for i in 1..=n_close {
             let share = if ramp_s > 0.0 {
