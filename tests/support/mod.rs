@@ -294,3 +294,20 @@ pub fn obj_box(min: [f64; 3], max: [f64; 3], base: usize) -> String {
     }
     s
 }
+
+/// Every row of the build's `grasps` table.
+pub fn grasp_rows(root: &Path) -> Vec<langshape_schema::grasps::GraspRecord> {
+    read_rows(root, "grasps", langshape_schema::grasps::grasps_from_batch)
+}
+
+/// A build report's "run" column per stage (the first two words of each line of at least
+/// three).
+pub fn stage_runs(report: &str) -> BTreeMap<String, String> {
+    report
+        .lines()
+        .filter_map(|l| {
+            let c: Vec<&str> = l.split_whitespace().collect();
+            (c.len() >= 3).then(|| (c[0].to_string(), c[1].to_string()))
+        })
+        .collect()
+}

@@ -40,9 +40,13 @@ struct Totals {
     grasp_max_s_per_part: f64,
     vhacd_objects: u32,
     vhacd_s: (f64, f64),
+    /// Convex pieces, and their largest protrusion outside the mesh (sum, max), millimetres.
+    pieces: u64,
+    proud_mm: (f64, f64),
     trial_s: f64,
     trials: u64,
     successes: u64,
+    initial_penetrations: u64,
 }
 
 /// Adds `v` to a (sum, max) pair.
@@ -227,6 +231,13 @@ fn bench_labels(
     });
     add(&mut totals.vhacd_s, v_s);
     totals.vhacd_objects += 1;
+    if let Ok(d) = &decomposition {
+        totals.pieces += d.pieces.len() as u64;
+        add(
+            &mut totals.proud_mm,
+            f64::from(d.max_protrusion_m.unwrap_or(0.0)) * 1e3,
+        );
+    }
     // The middle of the category's default mass range, as a build would draw it on average.
     let [lo, hi] = crate::manifest::MassRanges::default()
         .get(category.name)
@@ -263,11 +274,16 @@ fn bench_labels(
         return (v_s, f64::NAN, f64::NAN);
     }
     let t = Instant::now();
-    let ok = poses
+    let outcomes: Vec<_> = poses
         .iter()
-        .filter(|(pose, w)| scene.run_trial(&mut data, pose, *w).success)
-        .count();
+        .map(|(pose, w)| scene.run_trial(&mut data, pose, *w))
+        .collect();
     let secs = t.elapsed().as_secs_f64();
+    let ok = outcomes.iter().filter(|o| o.success).count();
+    totals.initial_penetrations += outcomes
+        .iter()
+        .filter(|o| o.failure == Some(langshape_grasp_label::FailureReason::InitialPenetration))
+        .count() as u64;
     totals.trial_s += secs;
     totals.trials += poses.len() as u64;
     totals.successes += ok as u64;
@@ -301,13 +317,17 @@ fn print_totals(t: &Totals) {
     }
     if t.vhacd_objects > 0 {
         crate::outln!(
-            "grasp labels, one core: VHACD {:.3} s per object (max {:.3}) over {} objects; MuJoCo {:.2} ms per grasp trial over {} trials, success {:.2}",
+            "grasp labels, one core: VHACD {:.3} s per object (max {:.3}) over {} objects, {:.1} pieces per object standing at most {:.2} mm outside the mesh (mean of objects; max {:.2}); MuJoCo {:.2} ms per grasp trial over {} trials, success {:.2}, initial penetrations {}",
             t.vhacd_s.0 / f64::from(t.vhacd_objects),
             t.vhacd_s.1,
             t.vhacd_objects,
+            t.pieces as f64 / f64::from(t.vhacd_objects),
+            t.proud_mm.0 / f64::from(t.vhacd_objects),
+            t.proud_mm.1,
             t.trial_s / t.trials.max(1) as f64 * 1e3,
             t.trials,
-            t.successes as f64 / t.trials.max(1) as f64
+            t.successes as f64 / t.trials.max(1) as f64,
+            t.initial_penetrations
         );
     }
 }

@@ -268,7 +268,7 @@ impl Manifest {
     /// With a user gripper, `[gripper]` becomes its geometry measured from the MJCF, so the
     /// sampler, the reachability checks and the previews use the jaw that executes the grasps.
     fn measure_user_gripper(&mut self, path: &Path) -> Result<(), ManifestError> {
-        let Some(u) = &self.grasp_label.user_gripper else {
+        let Some(u) = self.grasp_label.user_gripper.as_mut() else {
             return Ok(());
         };
         let bad = |key: &str, problem: String| ManifestError::Invalid {
@@ -284,10 +284,11 @@ impl Manifest {
                     .into(),
             ));
         }
-        self.gripper = u
+        let measured = u
             .measure()
-            .map_err(|e| bad("grasp_label.user_gripper", e.to_string()))?
-            .config;
+            .map_err(|e| bad("grasp_label.user_gripper", e.to_string()))?;
+        self.gripper = measured.config.clone();
+        u.measured.0 = Some(std::sync::Arc::new(measured));
         Ok(())
     }
 

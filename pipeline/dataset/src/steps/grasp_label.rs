@@ -33,7 +33,7 @@ pub struct GraspLabel;
 pub const NAME: &str = "grasp_label";
 
 /// Bump when the decomposition's output for the same mesh and parameters changes.
-const VHACD_CACHE_VERSION: u32 = 1;
+const VHACD_CACHE_VERSION: u32 = 2;
 
 impl Step<BuildContext> for GraspLabel {
     fn name(&self) -> &'static str {
@@ -44,7 +44,8 @@ impl Step<BuildContext> for GraspLabel {
         // 2: labels from the cache round-trip of a fresh decomposition, the VHACD merge pass,
         // ramped user-gripper closing; folders labelled by version 1 re-run.
         // 3: recorded masses, impratio 100, robust trials.
-        3
+        // 4: pieces standing out of the mesh are cut (`vhacd.max_protrusion_m`).
+        4
     }
 
     fn deps(&self) -> &'static [&'static str] {

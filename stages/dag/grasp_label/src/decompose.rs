@@ -10,6 +10,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::LabelError;
 use crate::params::VhacdParams;
+use crate::protrusion::{MeshProbe, bound_protrusion};
+
+/// A piece is cut in two at most this many times over (16 pieces from one).
+const MAX_PROTRUSION_CUTS: u32 = 3;
 
 /// One convex piece: hull vertices and triangles in the object frame, metres.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -29,11 +33,16 @@ pub struct Decomposition {
     pub pieces: Vec<ConvexPiece>,
     /// |signed volume| of the mesh itself (a thin-walled mug weighs its walls, not its hull).
     pub mesh_volume_m3: f64,
+    /// How far the pieces' surfaces stand outside the mesh at most, metres, after the cuts of
+    /// `vhacd.max_protrusion_m`; `None` when parry cannot orient the mesh (no point can be
+    /// called outside it).
+    #[serde(default)]
+    pub max_protrusion_m: Option<f32>,
 }
 
 /// Pieces thinner than this (in volume) are dropped: MuJoCo refuses near-flat meshes and they
 /// carry no collision that a neighbour does not.
-const MIN_PIECE_VOLUME_M3: f64 = 1e-10;
+pub(crate) const MIN_PIECE_VOLUME_M3: f64 = 1e-10;
 
 /// Signed volume of a triangle mesh (divergence theorem), m^3.
 pub fn mesh_signed_volume_m3(mesh: &Mesh) -> f64 {
@@ -49,7 +58,7 @@ pub fn mesh_signed_volume_m3(mesh: &Mesh) -> f64 {
     v6 / 6.0
 }
 
-fn hull_volume_m3(vertices: &[[f32; 3]], triangles: &[[u32; 3]]) -> f64 {
+pub(crate) fn hull_volume_m3(vertices: &[[f32; 3]], triangles: &[[u32; 3]]) -> f64 {
     let mesh = Mesh::new(vertices.to_vec(), triangles.to_vec());
     mesh_signed_volume_m3(&mesh).abs()
 }
@@ -180,8 +189,24 @@ pub fn decompose(mesh: &Mesh, p: &VhacdParams) -> Result<Decomposition, LabelErr
         ));
     }
     let pieces = merge_pieces(pieces, f64::from(p.merge_tolerance));
+    let (pieces, max_protrusion_m) = match MeshProbe::new(&mesh.vertices, &mesh.triangles) {
+        Some(probe) => {
+            // A bound of 0 measures the pieces and cuts none.
+            let cuts = if p.max_protrusion_m > 0.0 {
+                MAX_PROTRUSION_CUTS
+            } else {
+                0
+            };
+            let budget = p.max_convex_hulls as usize;
+            let (pieces, worst) =
+                bound_protrusion(&probe, pieces, p.max_protrusion_m, cuts, budget);
+            (pieces, Some(worst))
+        }
+        None => (pieces, None),
+    };
     Ok(Decomposition {
         pieces,
         mesh_volume_m3: mesh_signed_volume_m3(mesh).abs(),
+        max_protrusion_m,
     })
 }

@@ -17,6 +17,7 @@ pub mod measure;
 pub mod params;
 #[cfg(test)]
 mod probe;
+mod protrusion;
 pub mod robust;
 pub mod scene;
 pub mod trial;
@@ -30,7 +31,7 @@ pub use params::{LabelParams, TrialParams, VhacdParams};
 pub use robust::{Perturbation, RobustOutcome, RobustParams, RobustWorker};
 pub use scene::{TablePlane, TrialScene};
 pub use trial::{FailureReason, FingerContacts, TrialOutcome};
-pub use user_gripper::UserGripper;
+pub use user_gripper::{MeasureCache, UserGripper};
 
 #[cfg(test)]
 mod physics_report;

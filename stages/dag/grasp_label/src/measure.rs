@@ -133,6 +133,14 @@ impl MeasuredGripper {
 }
 
 impl UserGripper {
+    /// The measurement the manifest took ([`UserGripper::measured`]), or a new one.
+    pub fn measurement(&self) -> Result<MeasuredGripper, LabelError> {
+        match &self.measured.0 {
+            Some(m) => Ok(MeasuredGripper::clone(m)),
+            None => self.measure(),
+        }
+    }
+
     /// Measures the gripper alone (no gravity): the pads at the open and closed controls in
     /// the grasp frame, and the palm. Fails, naming the adapter key to fix, when the
     /// tool-centre point is not between the pads.

@@ -28,6 +28,13 @@ pub struct VhacdParams {
     /// Touching pieces are merged while their joint hull adds at most this share of its
     /// volume (0 keeps VHACD's pieces as they are); see `decompose::merge_pieces`.
     pub merge_tolerance: f32,
+    /// Pieces whose surface stands further than this outside the mesh (a hull bridging a
+    /// handle's hole or the gap between legs) are cut, up to 3 cuts deep and while the pieces
+    /// number at most `max_convex_hulls`, metres; 0 keeps VHACD's pieces (still measured).
+    /// At the trial's 3 mm penetration tolerance, an open jaw the sampler cleared of the mesh
+    /// also clears the pieces: "initial penetration" fell from 272 to 103 of 2,820 trials
+    /// (docs/decisions/0056-hull-protrusion.md).
+    pub max_protrusion_m: f32,
 }
 
 impl Default for VhacdParams {
@@ -40,6 +47,7 @@ impl Default for VhacdParams {
             plane_downsampling: 4,
             convex_hull_downsampling: 4,
             merge_tolerance: 0.02,
+            max_protrusion_m: 0.003,
         }
     }
 }
@@ -207,6 +215,11 @@ impl LabelParams {
             "vhacd.merge_tolerance",
             v.merge_tolerance.is_finite() && (0.0..=0.5).contains(&v.merge_tolerance),
             v.merge_tolerance,
+        )?;
+        check(
+            "vhacd.max_protrusion_m",
+            v.max_protrusion_m.is_finite() && (0.0..=0.05).contains(&v.max_protrusion_m),
+            v.max_protrusion_m,
         )?;
         check(
             "friction",

@@ -719,7 +719,7 @@ impl TrialScene {
             pieces: d.pieces.len(),
             up: table.map_or(nalgebra::Vector3::y(), |t| nalgebra::Vector3::from(t.up)),
             table_geom,
-            user_measured: Some(user.measure()?),
+            user_measured: Some(user.measurement()?),
         })
     }
 

@@ -269,6 +269,7 @@ fn handle_hole_survives_decomposition() {
             volume_m3: 1.0,
         }],
         mesh_volume_m3: d.mesh_volume_m3,
+        max_protrusion_m: None,
     };
     assert!(
         !ball_falls_through(&one, h.hole_m, r, h.hole_width_m),
@@ -334,6 +335,7 @@ const GOOD_GRIPPER: &str = r#"<mujoco>
 
 fn adapter(path: std::path::PathBuf) -> UserGripper {
     UserGripper {
+        measured: Default::default(),
         mjcf: path,
         base_body: "base".into(),
         close_actuator: "fingers".into(),
@@ -458,6 +460,7 @@ fn robotiq_2f85_mjcf() -> std::path::PathBuf {
 /// TCP sits 14.5 cm out, between the pads' lower halves when open.
 fn robotiq_adapter(path: std::path::PathBuf) -> UserGripper {
     UserGripper {
+        measured: Default::default(),
         mjcf: path,
         base_body: "base_mount".into(),
         close_actuator: "fingers_actuator".into(),
@@ -747,4 +750,33 @@ fn a_user_jaw_slower_than_the_default_close_time_is_not_labelled_missed() {
         let off = patch_distance_m(points, &(pose * Point3::new(0.0, side * 0.005, 0.0)));
         assert!(off < 0.002, "{:.1} mm off: {points:?}", off * 1e3);
     }
+}
+
+/// Regression: every object's scene simulated the bare 2F-85 again (5-8 s per object) although
+/// the manifest had measured it; a scene now takes the manifest's measurement, and the cache
+/// changes neither the adapter's equality nor its text.
+#[test]
+fn a_user_scene_reuses_the_manifests_measurement() {
+    let plain = robotiq_adapter(robotiq_2f85_mjcf());
+    let mut measured = plain.measure().unwrap();
+    // A value no simulation gives, so only the cache can have put it there.
+    measured.close_time_s = 2.875;
+    let mut cached = plain.clone();
+    cached.measured = crate::MeasureCache(Some(std::sync::Arc::new(measured.clone())));
+    assert_eq!(cached, plain);
+    assert_eq!(
+        serde_json::to_string(&cached).unwrap(),
+        serde_json::to_string(&plain).unwrap()
+    );
+    let params = LabelParams {
+        user_gripper: Some(cached),
+        ..LabelParams::default()
+    };
+    let d = decompose(
+        &langshape_geometry::shapes::box_mesh([0.02, 0.02, 0.02]),
+        &params.vhacd,
+    )
+    .unwrap();
+    let scene = TrialScene::new(&d, 0.1, &measured.config, &params).unwrap();
+    assert_eq!(scene.user_measured.as_ref(), Some(&measured));
 }

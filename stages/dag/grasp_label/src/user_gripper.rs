@@ -4,11 +4,13 @@
 //! element, so a wrong adapter fails with the file and the element at fault.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use mujoco_rs::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::LabelError;
+use crate::measure::MeasuredGripper;
 
 /// The manifest's `[grasp_label.user_gripper]` section.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -32,6 +34,23 @@ pub struct UserGripper {
     /// quaternion (w, x, y, z); identity when the base already approaches along +x.
     #[serde(default = "identity_wxyz")]
     pub tcp_quat_wxyz: [f64; 4],
+    /// The gripper as [`UserGripper::measure`] found it, once the manifest has measured it:
+    /// every object's scene reuses it rather than simulating the bare gripper again (seconds
+    /// per object). Not part of the manifest's text or of any fingerprint.
+    #[serde(skip)]
+    pub measured: MeasureCache,
+}
+
+/// A measurement carried beside the adapter. Two caches always compare equal, so adapters
+/// (and the manifests holding them) compare by what their text says: a manifest read back
+/// from a build's `dataset.json` carries none and still equals the one that built it.
+#[derive(Debug, Clone, Default)]
+pub struct MeasureCache(pub Option<Arc<MeasuredGripper>>);
+
+impl PartialEq for MeasureCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 fn identity_wxyz() -> [f64; 4] {
