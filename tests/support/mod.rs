@@ -311,3 +311,7 @@ pub fn stage_runs(report: &str) -> BTreeMap<String, String> {
         })
         .collect()
 }
+
+/// Six categories that cover handles, blades, legs, flat tops, straps and hinges: the small
+/// builds of the end-to-end tests.
+pub const SMALL: &[&str] = &["mug", "knife", "chair", "table", "bag", "laptop"];
