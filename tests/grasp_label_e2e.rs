@@ -188,13 +188,7 @@ fn robotiq_2f85_adapter_labels_every_grasp() {
     );
     let m = manifest(tmp.path(), "robotiq", &["mug", "knife"], 1, &extra);
     let out = tmp.path().join("out");
-    ok(&[
-        "build",
-        m.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    build_ok(&m, &out);
     let grasps = grasp_rows(&out);
     let labels = grasp_label_rows(&out);
     assert!(!labels.is_empty());

@@ -26,13 +26,7 @@ fn language_table_obeys_every_mode_for_every_part() {
     let tmp = tempfile::tempdir().unwrap();
     let m = manifest(tmp.path(), "lang", SMALL, 2, "");
     let out = tmp.path().join("out");
-    ok(&[
-        "build",
-        m.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-    ]);
+    build_ok(&m, &out);
     let data = langshape_language::LanguageData::embedded().unwrap();
     let rows = language_rows(&out);
     let mut per_mode: BTreeMap<String, usize> = BTreeMap::new();

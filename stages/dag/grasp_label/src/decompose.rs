@@ -58,20 +58,14 @@ pub fn mesh_signed_volume_m3(mesh: &Mesh) -> f64 {
     v6 / 6.0
 }
 
-pub(crate) fn hull_volume_m3(vertices: &[[f32; 3]], triangles: &[[u32; 3]]) -> f64 {
+fn hull_volume_m3(vertices: &[[f32; 3]], triangles: &[[u32; 3]]) -> f64 {
     let mesh = Mesh::new(vertices.to_vec(), triangles.to_vec());
     mesh_signed_volume_m3(&mesh).abs()
 }
 
-/// Convex hull of two pieces' vertices, as a piece; `None` when degenerate.
-fn joint_hull(a: &ConvexPiece, b: &ConvexPiece) -> Option<ConvexPiece> {
-    let points: Vec<Vector> = a
-        .vertices_m
-        .iter()
-        .chain(&b.vertices_m)
-        .map(|v| Vector::new(v[0], v[1], v[2]))
-        .collect();
-    let (verts, triangles) = parry3d::transformation::try_convex_hull(&points).ok()?;
+/// The convex hull of `points` as a piece; `None` when degenerate.
+pub(crate) fn hull_of(points: &[Vector]) -> Option<ConvexPiece> {
+    let (verts, triangles) = parry3d::transformation::try_convex_hull(points).ok()?;
     let vertices_m: Vec<[f32; 3]> = verts.iter().map(|v| [v.x, v.y, v.z]).collect();
     if vertices_m.len() < 4 || triangles.is_empty() {
         return None;
@@ -84,7 +78,19 @@ fn joint_hull(a: &ConvexPiece, b: &ConvexPiece) -> Option<ConvexPiece> {
     })
 }
 
-fn piece_aabb(p: &ConvexPiece) -> ([f32; 3], [f32; 3]) {
+/// Convex hull of two pieces' vertices, as a piece; `None` when degenerate.
+fn joint_hull(a: &ConvexPiece, b: &ConvexPiece) -> Option<ConvexPiece> {
+    let points: Vec<Vector> = a
+        .vertices_m
+        .iter()
+        .chain(&b.vertices_m)
+        .map(|v| Vector::new(v[0], v[1], v[2]))
+        .collect();
+    hull_of(&points)
+}
+
+/// The axis-aligned box of a piece's vertices: (min, max), metres.
+pub(crate) fn piece_aabb(p: &ConvexPiece) -> ([f32; 3], [f32; 3]) {
     let mut lo = [f32::INFINITY; 3];
     let mut hi = [f32::NEG_INFINITY; 3];
     for v in &p.vertices_m {

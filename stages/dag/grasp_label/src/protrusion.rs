@@ -9,7 +9,7 @@ use parry3d::math::Vector;
 use parry3d::query::PointQuery;
 use parry3d::shape::{TriMesh, TriMeshFlags};
 
-use crate::decompose::ConvexPiece;
+use crate::decompose::{ConvexPiece, MIN_PIECE_VOLUME_M3, hull_of, piece_aabb};
 
 /// The mesh as a point-query target: distance to its surface and which side a point is on.
 pub(crate) struct MeshProbe {
@@ -150,7 +150,7 @@ impl MeshProbe {
                 .iter()
                 .all(|(n, d)| n[0] * p[0] + n[1] * p[1] + n[2] * p[2] - d <= HULL_EPS_M)
         };
-        let (lo, hi) = bounds(&piece.vertices_m);
+        let (lo, hi) = piece_aabb(piece);
         let axis = (0..3)
             .max_by(|&x, &y| (hi[x] - lo[x]).total_cmp(&(hi[y] - lo[y])))
             .unwrap_or(0);
@@ -216,34 +216,9 @@ fn hull_planes(piece: &ConvexPiece) -> Option<Vec<([f32; 3], f32)>> {
     (!planes.is_empty()).then_some(planes)
 }
 
-fn bounds(points: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
-    for p in points {
-        for d in 0..3 {
-            lo[d] = lo[d].min(p[d]);
-            hi[d] = hi[d].max(p[d]);
-        }
-    }
-    (lo, hi)
-}
-
 /// The convex hull of `points` as a piece, `None` when it is degenerate or flat.
 fn hull_piece(points: &[Vector]) -> Option<ConvexPiece> {
-    if points.len() < 4 {
-        return None;
-    }
-    let (verts, triangles) = parry3d::transformation::try_convex_hull(points).ok()?;
-    let vertices_m: Vec<[f32; 3]> = verts.iter().map(|v| [v.x, v.y, v.z]).collect();
-    if vertices_m.len() < 4 || triangles.is_empty() {
-        return None;
-    }
-    let volume_m3 = crate::decompose::hull_volume_m3(&vertices_m, &triangles);
-    (volume_m3 >= crate::decompose::MIN_PIECE_VOLUME_M3).then_some(ConvexPiece {
-        vertices_m,
-        triangles,
-        volume_m3,
-    })
+    hull_of(points).filter(|p| p.volume_m3 >= MIN_PIECE_VOLUME_M3)
 }
 
 /// Cuts every piece that stands more than `bound_m` proud of the mesh, recursively (at most
