@@ -47,6 +47,8 @@ struct Totals {
     trials: u64,
     successes: u64,
     initial_penetrations: u64,
+    /// Grasps whose open hand met a piece before and after the clearance cuts, and the cuts.
+    clearance: (u64, u64, u64),
 }
 
 /// Adds `v` to a (sum, max) pair.
@@ -216,7 +218,8 @@ fn bench_object(
     totals.objects += 1;
 }
 
-/// MuJoCo labels on one core: the decomposition (uncached) and every sampled grasp's trial.
+/// MuJoCo labels on one core: the decomposition (uncached, with the cuts for the sampled
+/// grasps) and every sampled grasp's trial.
 /// Returns the decomposition's seconds, ms per trial and the success rate.
 fn bench_labels(
     category: &langshape_schema::Category,
@@ -226,37 +229,6 @@ fn bench_labels(
     settings: &Settings,
     totals: &mut Totals,
 ) -> (f64, f64, f64) {
-    let (v_s, decomposition) = best_of(repeats, || {
-        langshape_grasp_label::decompose(mesh, &settings.label.vhacd)
-    });
-    add(&mut totals.vhacd_s, v_s);
-    totals.vhacd_objects += 1;
-    if let Ok(d) = &decomposition {
-        totals.pieces += d.pieces.len() as u64;
-        add(
-            &mut totals.proud_mm,
-            f64::from(d.max_protrusion_m.unwrap_or(0.0)) * 1e3,
-        );
-    }
-    // The middle of the category's default mass range, as a build would draw it on average.
-    let [lo, hi] = crate::manifest::MassRanges::default()
-        .get(category.name)
-        .unwrap_or([0.2, 0.4]);
-    let scene = decomposition.and_then(|d| {
-        langshape_grasp_label::TrialScene::new(
-            &d,
-            0.5 * (lo + hi),
-            &settings.gripper,
-            &settings.label,
-        )
-    });
-    let scene = match scene {
-        Ok(s) => s,
-        Err(e) => {
-            crate::outln!("{:<11} grasp-label scene failed: {e}", category.name);
-            return (v_s, f64::NAN, f64::NAN);
-        }
-    };
     let poses: Vec<_> = parts
         .iter()
         .flat_map(|p| p.grasps.iter())
@@ -267,6 +239,41 @@ fn bench_labels(
             )
         })
         .collect();
+    // The middle of the category's default mass range, as a build would draw it on average.
+    let [lo, hi] = crate::manifest::MassRanges::default()
+        .get(category.name)
+        .unwrap_or([0.2, 0.4]);
+    let mass_kg = 0.5 * (lo + hi);
+    // The decomposition (uncached) and the cuts for the sampled grasps, as a build makes them.
+    let (v_s, scene) = best_of(repeats, || {
+        let d = langshape_grasp_label::decompose(mesh, &settings.label.vhacd)?;
+        let proud = d.max_protrusion_m;
+        let (d, scene, c) = langshape_grasp_label::clear_sampled_grasps(
+            mesh,
+            d,
+            mass_kg,
+            &settings.gripper,
+            &settings.label,
+            &poses,
+        )?;
+        Ok::<_, langshape_grasp_label::LabelError>((d.pieces.len(), proud, scene, c))
+    });
+    add(&mut totals.vhacd_s, v_s);
+    totals.vhacd_objects += 1;
+    let scene = match scene {
+        Ok((pieces, proud, s, c)) => {
+            totals.pieces += pieces as u64;
+            totals.clearance.0 += u64::from(c.grasps_met);
+            totals.clearance.1 += u64::from(c.grasps_still_met);
+            totals.clearance.2 += u64::from(c.cuts);
+            add(&mut totals.proud_mm, f64::from(proud.unwrap_or(0.0)) * 1e3);
+            s
+        }
+        Err(e) => {
+            crate::outln!("{:<11} grasp-label scene failed: {e}", category.name);
+            return (v_s, f64::NAN, f64::NAN);
+        }
+    };
     let Ok(mut data) = scene.make_data() else {
         return (v_s, f64::NAN, f64::NAN);
     };
@@ -317,13 +324,16 @@ fn print_totals(t: &Totals) {
     }
     if t.vhacd_objects > 0 {
         crate::outln!(
-            "grasp labels, one core: VHACD {:.3} s per object (max {:.3}) over {} objects, {:.1} pieces per object standing at most {:.2} mm outside the mesh (mean of objects; max {:.2}); MuJoCo {:.2} ms per grasp trial over {} trials, success {:.2}, initial penetrations {}",
+            "grasp labels, one core: VHACD {:.3} s per object (max {:.3}) over {} objects, {:.1} pieces per object standing at most {:.2} mm outside the mesh (mean of objects; max {:.2}); grasps meeting a piece {} before the clearance cuts, {} after ({} cuts); MuJoCo {:.2} ms per grasp trial over {} trials, success {:.2}, initial penetrations {}",
             t.vhacd_s.0 / f64::from(t.vhacd_objects),
             t.vhacd_s.1,
             t.vhacd_objects,
             t.pieces as f64 / f64::from(t.vhacd_objects),
             t.proud_mm.0 / f64::from(t.vhacd_objects),
             t.proud_mm.1,
+            t.clearance.0,
+            t.clearance.1,
+            t.clearance.2,
             t.trial_s / t.trials.max(1) as f64 * 1e3,
             t.trials,
             t.successes as f64 / t.trials.max(1) as f64,

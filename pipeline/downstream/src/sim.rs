@@ -223,6 +223,33 @@ pub(crate) fn table_scene(
         .transpose()
 }
 
+/// The scene of `scene_of` recompiled with the pieces the open hand of `grasp` (object-frame
+/// pose, opening) sinks into cut further, as the labels' scenes are cut for their sampled
+/// grasps ([`langshape_grasp_label::clear_grasps_with`]); `None` when no cut clears the hand
+/// (a genuine collision, or pieces that cannot be cut). For a candidate whose trial reported an
+/// initial penetration while the hand is free of the mesh.
+pub(crate) fn cleared_scene(
+    sim: &ObjectSim,
+    world_from_object: Option<&Pose>,
+    grasp: (Pose, f64),
+    object_id: &str,
+) -> Result<Option<TrialScene>> {
+    let table = world_from_object.map(TablePlane::from_world_from_object);
+    let compile = |d: &Decomposition| match &table {
+        Some(t) => TrialScene::on_table(d, sim.scene.mass_kg, &sim.gripper, &sim.label, t),
+        None => TrialScene::new(d, sim.scene.mass_kg, &sim.gripper, &sim.label),
+    };
+    let (_, scene, c) = langshape_grasp_label::clear_grasps_with(
+        &sim.mesh,
+        sim.decomposition.clone(),
+        &sim.label,
+        &[grasp],
+        &compile,
+    )
+    .with_context(|| format!("{object_id}: MuJoCo scene cut for a grasp"))?;
+    Ok((c.cuts > 0 && c.grasps_still_met == 0).then_some(scene))
+}
+
 /// The view an instruction is detected on: a seeded choice among the views that show the
 /// part, else the one that shows most of it.
 pub(crate) fn pick_view<'a>(

@@ -4,17 +4,19 @@
 //! robust success probability of `[grasp_label.robust] trials` perturbed trials per grasp.
 //!
 //! Decompositions are cached per object under `DIR/_cache/vhacd/<sha256>.json`, keyed by the
-//! mesh bytes and the VHACD parameters, so a trial-parameter change re-runs trials only. One
-//! model is compiled per object and shared by the rayon workers, each with its own `MjData`;
+//! mesh bytes and the VHACD parameters, so a trial-parameter change re-runs trials only. The
+//! pieces the object's sampled grasps meet are then cut further (`clearance_rounds`, not
+//! cached: a few scene compiles). One model is compiled per object and shared by the rayon workers, each with its own `MjData`;
 //! every trial resets its state, so labels do not depend on the thread count.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use langshape_geometry::rng::SeedKey;
-use langshape_geometry::{Mesh, pose_from_row_major};
+use langshape_geometry::{Mesh, Pose, pose_from_row_major};
 use langshape_grasp_label::{
-    Decomposition, LabelError, LabelParams, Perturbation, RobustOutcome, TrialScene, decompose,
+    Decomposition, LabelError, LabelParams, Perturbation, RobustOutcome, TrialScene,
+    clear_sampled_grasps, decompose,
 };
 use langshape_schema::grasp_labels::{GraspLabelRecord, grasp_labels_to_batch};
 use langshape_schema::grasps::{GraspRecord, grasps_from_batch};
@@ -33,7 +35,7 @@ pub struct GraspLabel;
 pub const NAME: &str = "grasp_label";
 
 /// Bump when the decomposition's output for the same mesh and parameters changes.
-const VHACD_CACHE_VERSION: u32 = 2;
+const VHACD_CACHE_VERSION: u32 = 3;
 
 impl Step<BuildContext> for GraspLabel {
     fn name(&self) -> &'static str {
@@ -45,7 +47,8 @@ impl Step<BuildContext> for GraspLabel {
         // ramped user-gripper closing; folders labelled by version 1 re-run.
         // 3: recorded masses, impratio 100, robust trials.
         // 4: pieces standing out of the mesh are cut (`vhacd.max_protrusion_m`).
-        4
+        // 5: pieces the sampled grasps' open hands meet are cut (`clearance_rounds`).
+        5
     }
 
     fn deps(&self) -> &'static [&'static str] {
@@ -98,8 +101,14 @@ impl Step<BuildContext> for GraspLabel {
             let fail =
                 |e: &dyn std::fmt::Display| quarantine(NAME, &rec.object_id, &rec.mesh_path, e);
             let (d, _) = cached_decomposition(&cache, &mesh, params).map_err(|e| fail(&e))?;
-            let scene = TrialScene::new(&d, rec.mass_kg, &input.ctx.manifest.gripper, params)
-                .map_err(|e| fail(&e))?;
+            let grasps: Vec<(Pose, f64)> = rows
+                .iter()
+                .map(|g| (pose_from_row_major(&g.object_from_grasp), g.open_width_m))
+                .collect();
+            let gripper = &input.ctx.manifest.gripper;
+            let (d, scene, _) =
+                clear_sampled_grasps(&mesh, d, rec.mass_kg, gripper, params, &grasps)
+                    .map_err(|e| fail(&e))?;
             label_grasps(
                 &scene,
                 rows,

@@ -34,8 +34,9 @@ pub struct Decomposition {
     /// |signed volume| of the mesh itself (a thin-walled mug weighs its walls, not its hull).
     pub mesh_volume_m3: f64,
     /// How far the pieces' surfaces stand outside the mesh at most, metres, after the cuts of
-    /// `vhacd.max_protrusion_m`; `None` when parry cannot orient the mesh (no point can be
-    /// called outside it).
+    /// `vhacd.max_protrusion_m` (the later cuts for the sampled grasps,
+    /// [`crate::clear_sampled_grasps`], only lower it); `None` when parry cannot orient the
+    /// mesh (no point can be called outside it).
     #[serde(default)]
     pub max_protrusion_m: Option<f32>,
 }

@@ -10,6 +10,7 @@
 
 #![warn(missing_docs)]
 
+pub mod clearance;
 pub mod contact_parts;
 pub mod decompose;
 pub mod error;
@@ -23,6 +24,7 @@ pub mod scene;
 pub mod trial;
 pub mod user_gripper;
 
+pub use clearance::{Clearance, clear_grasps_with, clear_sampled_grasps};
 pub use contact_parts::PartLookup;
 pub use decompose::{ConvexPiece, Decomposition, decompose};
 pub use error::LabelError;
@@ -39,5 +41,7 @@ mod physics_report;
 mod physics_tests;
 #[cfg(test)]
 mod robust_tests;
+#[cfg(test)]
+mod test_meshes;
 #[cfg(test)]
 mod tests;

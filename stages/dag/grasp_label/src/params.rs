@@ -147,6 +147,11 @@ pub struct LabelParams {
     pub user_gripper: Option<UserGripper>,
     /// The perturbed trials behind the robust success probability.
     pub robust: crate::robust::RobustParams,
+    /// Rounds of cuts for the sampled grasps (0: none): a piece that the open hand of a
+    /// sampled grasp sinks into deeper than `trial.penetration_tolerance_m` stands proud of
+    /// the mesh the sampler cleared the hand against, so it is cut in two, and the scene
+    /// recompiled, until no grasp meets one (see `crate::clearance`).
+    pub clearance_rounds: u32,
 }
 
 impl Default for LabelParams {
@@ -157,6 +162,7 @@ impl Default for LabelParams {
             trial: TrialParams::default(),
             user_gripper: None,
             robust: crate::robust::RobustParams::default(),
+            clearance_rounds: 4,
         }
     }
 }
@@ -220,6 +226,11 @@ impl LabelParams {
             "vhacd.max_protrusion_m",
             v.max_protrusion_m.is_finite() && (0.0..=0.05).contains(&v.max_protrusion_m),
             v.max_protrusion_m,
+        )?;
+        check(
+            "clearance_rounds",
+            self.clearance_rounds <= 16,
+            self.clearance_rounds,
         )?;
         check(
             "friction",

@@ -139,32 +139,43 @@ impl MeshProbe {
         worst
     }
 
-    /// Cuts `piece` through its centre, across its longest extent, into the hulls of the mesh
-    /// triangles it holds on each side (triangles across the cut give both sides the points
-    /// where their edges cross it, so no surface falls between the halves). `None` when a
-    /// side has no solid hull.
-    fn split(&self, piece: &ConvexPiece) -> Option<[ConvexPiece; 2]> {
+    /// Cuts `piece` through its centre, across its longest extent, into the hulls of the part
+    /// of the mesh surface inside it on each side: every mesh triangle clipped to the piece,
+    /// its polygon then cut by the plane, both sides getting the points where its edges cross
+    /// it, so no surface falls between the halves. Clipping, not keeping only the triangles
+    /// wholly inside, matters for a piece that an earlier cut made: the triangles across that
+    /// cut belong to both halves, and without them the next cut's halves lose the surface
+    /// along it (a side left flat or empty, the piece uncuttable). `None` when a side has no
+    /// solid hull.
+    pub(crate) fn split(&self, piece: &ConvexPiece) -> Option<[ConvexPiece; 2]> {
         let planes = hull_planes(piece)?;
-        let inside = |p: &[f32; 3]| {
-            planes
-                .iter()
-                .all(|(n, d)| n[0] * p[0] + n[1] * p[1] + n[2] * p[2] - d <= HULL_EPS_M)
-        };
         let (lo, hi) = piece_aabb(piece);
         let axis = (0..3)
             .max_by(|&x, &y| (hi[x] - lo[x]).total_cmp(&(hi[y] - lo[y])))
             .unwrap_or(0);
         let cut = 0.5 * (lo[axis] + hi[axis]);
         let mut sides: [Vec<Vector>; 2] = [Vec::new(), Vec::new()];
+        let (mut polygon, mut scratch) = (Vec::with_capacity(12), Vec::with_capacity(12));
         for t in &self.triangles {
             let pts = t.map(|i| self.vertices[i as usize]);
-            if !pts.iter().all(inside) {
+            let outside_box = (0..3).any(|d| {
+                pts.iter().all(|p| p[d] < lo[d] - HULL_EPS_M)
+                    || pts.iter().all(|p| p[d] > hi[d] + HULL_EPS_M)
+            });
+            if outside_box {
                 continue;
             }
-            for (k, p) in pts.iter().enumerate() {
+            polygon.clear();
+            polygon.extend_from_slice(&pts);
+            clip_to_planes(&mut polygon, &mut scratch, &planes);
+            let n = polygon.len();
+            for (k, p) in polygon.iter().enumerate() {
                 let side = usize::from(p[axis] > cut);
                 sides[side].push(Vector::new(p[0], p[1], p[2]));
-                let q = pts[(k + 1) % 3];
+                if n < 2 {
+                    continue;
+                }
+                let q = polygon[(k + 1) % n];
                 if (p[axis] > cut) != (q[axis] > cut) {
                     let s = (cut - p[axis]) / (q[axis] - p[axis]);
                     let x = [0, 1, 2].map(|d| p[d] + s * (q[d] - p[d]));
@@ -176,6 +187,40 @@ impl MeshProbe {
         }
         let [a, b] = sides;
         Some([hull_piece(&a)?, hull_piece(&b)?])
+    }
+}
+
+/// Clips the convex polygon `polygon` (in order) to the half-spaces n . p <= d + eps of
+/// `planes` (Sutherland-Hodgman), in place; `scratch` is reused storage. Empty when the
+/// polygon lies outside.
+fn clip_to_planes(
+    polygon: &mut Vec<[f32; 3]>,
+    scratch: &mut Vec<[f32; 3]>,
+    planes: &[([f32; 3], f32)],
+) {
+    let dist = |n: &[f32; 3], d: f32, p: &[f32; 3]| n[0] * p[0] + n[1] * p[1] + n[2] * p[2] - d;
+    for (n, d) in planes {
+        if polygon.iter().all(|p| dist(n, *d, p) <= HULL_EPS_M) {
+            continue;
+        }
+        scratch.clear();
+        let len = polygon.len();
+        for k in 0..len {
+            let (p, q) = (polygon[k], polygon[(k + 1) % len]);
+            let (dp, dq) = (dist(n, *d, &p), dist(n, *d, &q));
+            if dp <= HULL_EPS_M {
+                scratch.push(p);
+            }
+            if (dp <= HULL_EPS_M) != (dq <= HULL_EPS_M) {
+                // On the plane itself (eps only classifies), within the edge.
+                let s = (dp / (dp - dq)).clamp(0.0, 1.0);
+                scratch.push([0, 1, 2].map(|c| p[c] + s * (q[c] - p[c])));
+            }
+        }
+        std::mem::swap(polygon, scratch);
+        if polygon.is_empty() {
+            return;
+        }
     }
 }
 
@@ -270,49 +315,7 @@ pub(crate) fn bound_protrusion(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A closed prism: the counter-clockwise polygon `xy_m` (star-shaped about its vertex
-    /// mean) extruded from z = 0 to `height_m`, caps fanned from their centres.
-    fn prism(xy_m: &[[f32; 2]], height_m: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
-        let n = xy_m.len() as u32;
-        let mut v: Vec<[f32; 3]> = Vec::new();
-        for z in [0.0, height_m] {
-            v.extend(xy_m.iter().map(|p| [p[0], p[1], z]));
-        }
-        let c = xy_m
-            .iter()
-            .fold([0.0f32; 2], |a, p| [a[0] + p[0], a[1] + p[1]]);
-        let c = [c[0] / n as f32, c[1] / n as f32];
-        v.push([c[0], c[1], 0.0]);
-        v.push([c[0], c[1], height_m]);
-        let (c0, c1) = (2 * n, 2 * n + 1);
-        let mut t = Vec::new();
-        for i in 0..n {
-            let j = (i + 1) % n;
-            t.push([c0, j, i]);
-            t.push([c1, n + i, n + j]);
-            t.push([i, j, n + j]);
-            t.push([i, n + j, n + i]);
-        }
-        (v, t)
-    }
-
-    /// A 6 x 5 x 2 cm block with a V notch 1.5 cm deep and 2 cm wide in its top (y = 5 cm).
-    fn notched_block() -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
-        let cm = |x: f32, y: f32| [x * 0.01, y * 0.01];
-        prism(
-            &[
-                cm(0.0, 0.0),
-                cm(6.0, 0.0),
-                cm(6.0, 5.0),
-                cm(4.0, 5.0),
-                cm(3.0, 3.5),
-                cm(2.0, 5.0),
-                cm(0.0, 5.0),
-            ],
-            0.02,
-        )
-    }
+    use crate::test_meshes::{notched_block, prism};
 
     fn whole_hull(v: &[[f32; 3]]) -> ConvexPiece {
         let pts: Vec<Vector> = v.iter().map(|p| Vector::new(p[0], p[1], p[2])).collect();
@@ -324,6 +327,30 @@ mod tests {
             .unwrap()
             .iter()
             .all(|(n, d)| n[0] * p[0] + n[1] * p[1] + n[2] * p[2] - d <= HULL_EPS_M)
+    }
+
+    /// Regression (split keeping only the triangles wholly inside a piece): a 12 cm bar of 12
+    /// triangles, cut once, could not be cut again, because every side triangle crosses the
+    /// first cut and the half held only its end cap's (flat) triangles.
+    #[test]
+    fn a_second_cut_keeps_the_surface_along_the_first() {
+        let bar = langshape_geometry::shapes::box_mesh([0.06, 0.01, 0.01]);
+        let probe = MeshProbe::new(&bar.vertices, &bar.triangles).unwrap();
+        let [left, right] = probe.split(&whole_hull(&bar.vertices)).unwrap();
+        let mut quarters = Vec::new();
+        for half in [left, right] {
+            quarters.extend(probe.split(&half).unwrap());
+        }
+        let volume = 0.12 * 0.02 * 0.02;
+        for q in &quarters {
+            assert!(
+                (q.volume_m3 - volume / 4.0).abs() < 1e-3 * volume,
+                "{}",
+                q.volume_m3
+            );
+            let (lo, hi) = piece_aabb(q);
+            assert!((hi[0] - lo[0] - 0.03).abs() < 1e-5, "{lo:?} {hi:?}");
+        }
     }
 
     #[test]

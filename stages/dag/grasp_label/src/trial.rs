@@ -363,11 +363,8 @@ impl TrialScene {
             ),
             object_from_grasp.rotation,
         );
-        self.set_hand(data, false, open_w, 0.0);
         // Penetration check at the grasp pose itself, fingers open.
-        self.set_palm(data, object_from_grasp);
-        self.set_target(data, object_from_grasp);
-        data.forward();
+        self.place_open_hand(data, object_from_grasp, open_w);
         let (_, depth) = self.contacts(data);
         if depth > t.penetration_tolerance_m {
             return Err(FailureReason::InitialPenetration);
@@ -384,6 +381,49 @@ impl TrialScene {
             steps: 0,
         };
         Ok((run, pre, open_w))
+    }
+
+    /// The hand open to `open_w` at `object_from_grasp`, the state forwarded (no step): the
+    /// configuration of the initial-penetration check. `data` is reset first.
+    fn place_open_hand<M: ModelType>(&self, data: &mut MjData<M>, pose: &Pose, open_w: f64) {
+        data.reset();
+        self.set_hand(data, false, open_w, 0.0);
+        self.set_palm(data, pose);
+        self.set_target(data, pose);
+        data.forward();
+    }
+
+    /// The object's pieces (indices into the decomposition, ascending) that the open hand of
+    /// the grasp `object_from_grasp`, placed as the trial places it, sinks into deeper than
+    /// the trial's penetration tolerance. `data` is reset first.
+    pub(crate) fn pieces_met<M: ModelType>(
+        &self,
+        data: &mut MjData<M>,
+        object_from_grasp: &Pose,
+        open_width_m: f64,
+    ) -> Vec<usize> {
+        let executed = self.executed_pose(object_from_grasp, open_width_m);
+        let open_w = open_width_m.clamp(0.0, self.gripper.max_opening_m);
+        self.place_open_hand(data, &executed, open_w);
+        let tolerance_m = self.params.trial.penetration_tolerance_m;
+        let geoms = &self.ids.object_geoms;
+        let mut met = Vec::new();
+        for c in data.contact() {
+            if -c.dist <= tolerance_m || self.object_contact_finger(c.geom1, c.geom2).is_none() {
+                continue;
+            }
+            let piece = [c.geom1, c.geom2]
+                .into_iter()
+                .map(|g| g as usize)
+                .find(|g| geoms.contains(g))
+                .map(|g| g - geoms.start);
+            if let Some(k) = piece {
+                met.push(k);
+            }
+        }
+        met.sort_unstable();
+        met.dedup();
+        met
     }
 
     /// Where the palm goes for the grasp `object_from_grasp` opened to `open_width_m`: the

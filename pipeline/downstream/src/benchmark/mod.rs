@@ -12,6 +12,7 @@ use crate::scoring::quality_scoring;
 use crate::sim::Exec;
 use crate::sim::ObjectSim;
 use crate::sim::build_sims;
+use crate::sim::cleared_scene;
 use crate::sim::pick_view;
 use crate::sim::stream;
 use crate::sim::table_scene;
@@ -22,7 +23,6 @@ use anyhow::Result;
 use anyhow::bail;
 use langshape_geometry::gripper::GripperConfig;
 use langshape_grasp_detect::CloudScene;
-use langshape_grasp_detect::ConfigMetrics;
 use langshape_grasp_detect::Configuration;
 use langshape_grasp_detect::DetectParams;
 use langshape_grasp_detect::InstructionOutcome;
@@ -30,10 +30,10 @@ use langshape_grasp_detect::SamplingArea;
 use langshape_grasp_detect::Selection;
 use langshape_grasp_detect::finger_part;
 use langshape_grasp_detect::paper_configurations;
-use langshape_grasp_detect::relative_increase;
 use langshape_grasp_detect::select;
-use langshape_grasp_detect::summarize;
+use langshape_grasp_label::FailureReason;
 use langshape_grasp_sample::GraspScene;
+use langshape_grasp_sample::GripperVerdict;
 use langshape_schema::CloudKind;
 use langshape_schema::CloudRecord;
 use rayon::prelude::*;
@@ -42,6 +42,17 @@ use std::collections::BTreeMap;
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::path::PathBuf;
+
+mod report;
+
+pub use report::BenchReport;
+pub use report::BenchRow;
+pub use report::ConfigOutcome;
+pub use report::InstructionReport;
+pub use report::PaperRow;
+pub use report::print_table;
+use report::table_rows;
+pub use report::write_json;
 
 /// Which observations the benchmark detects on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -108,145 +119,6 @@ pub struct BenchOptions {
     /// Trials of a view's grasps have the view's table (the default); false: the labels'
     /// table-less scene.
     pub sim_table: bool,
-}
-
-/// The paper's figures of one row (Table IV).
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct PaperRow {
-    /// Part-agnostic success rate (lifted), 0 to 1.
-    pub part_agnostic_success: f64,
-    /// Part-specific success rate (lifted with both fingers on the instructed part), 0 to 1.
-    pub part_specific_success: f64,
-    /// Sampling trials per instruction, where the paper reports them.
-    pub trial_cost: Option<f64>,
-}
-
-pub(crate) fn paper_row(split: SplitMode, row: usize) -> Option<PaperRow> {
-    let p = |a, s, t| PaperRow {
-        part_agnostic_success: a,
-        part_specific_success: s,
-        trial_cost: t,
-    };
-    let part_wise = [
-        p(0.819, 0.685, None),
-        p(0.633, 0.534, None),
-        p(0.648, 0.540, None),
-        p(0.851, 0.706, Some(28.520)),
-        p(0.827, 0.341, None),
-        p(0.634, 0.254, None),
-        p(0.846, 0.398, Some(33.799)),
-    ];
-    let object_wise = [
-        p(0.837, 0.701, None),
-        p(0.660, 0.555, None),
-        p(0.665, 0.575, None),
-        p(0.859, 0.737, Some(30.136)),
-        p(0.842, 0.338, None),
-        p(0.647, 0.265, None),
-        p(0.846, 0.428, Some(35.990)),
-    ];
-    match split {
-        SplitMode::PartWise => part_wise.get(row).copied(),
-        SplitMode::ObjectWise => object_wise.get(row).copied(),
-    }
-}
-
-/// One row of the benchmark table.
-#[derive(Debug, Clone, Serialize)]
-pub struct BenchRow {
-    /// The row's model, sampling area, selection and one_best_part flag.
-    #[serde(flatten)]
-    pub config: Configuration,
-    /// What the row's configuration achieved over its instructions.
-    pub metrics: ConfigMetrics,
-    /// Highest-score minus random on the same sampling area and instruction set (shared by
-    /// both rows of the pair); `None` without a partner row.
-    pub relative_increase_part_agnostic: Option<f64>,
-    /// The same for part-specific success.
-    pub relative_increase_part_specific: Option<f64>,
-    /// The paper's figures for this row, where the paper has them.
-    pub paper: Option<PaperRow>,
-}
-
-/// One executed (or missing) grasp of one instruction under one configuration.
-#[derive(Debug, Clone, Serialize)]
-pub struct ConfigOutcome {
-    /// Index into [`BenchReport::rows`].
-    pub row: usize,
-    /// What happened to the instruction under this configuration.
-    #[serde(flatten)]
-    pub outcome: InstructionOutcome,
-    /// Index of the chosen candidate among the sampled ones; `None` when there was none.
-    pub chosen: Option<usize>,
-    /// Why the executed trial failed (the trial's failure reason), if it did.
-    pub failure: Option<String>,
-    /// The part each finger touched when the fingers closed (majority of its contacts).
-    pub finger_parts: [Option<u8>; 2],
-    /// The hand at the grasp pose, fingers open, against the object's true mesh (`free`,
-    /// `collides` or `inside`; none when nothing ran). An `initial_penetration` with a free
-    /// hand comes from the trial's convex decomposition, one that collides from geometry
-    /// the view did not show.
-    pub mesh_check: Option<&'static str>,
-}
-
-/// One instruction of the benchmark.
-#[derive(Debug, Clone, Serialize)]
-pub struct InstructionReport {
-    /// The object id.
-    pub object_id: String,
-    /// The category's manifest name (`mug`, the language row's), so a reader of the JSON
-    /// needs no synset table.
-    pub category: String,
-    /// The instructed part's label.
-    pub part_label: u8,
-    /// The instructed part's name.
-    pub part_name: String,
-    /// The sentence's id in the `language` table.
-    pub sentence_id: String,
-    /// The sentence's language mode.
-    pub mode: String,
-    /// Observation index of the view detected on.
-    pub observation: u16,
-    /// Points of the observed cloud in the sampling region of part grounding.
-    pub region_points: usize,
-    /// Region points on the instructed part by the view's labels (the region's precision is
-    /// this over `region_points`).
-    pub region_on_part: usize,
-    /// One outcome per configuration row that applies (with or without one_best_part), by row.
-    pub outcomes: Vec<ConfigOutcome>,
-}
-
-/// The benchmark's result (deterministic for the build and seed: no timings, no paths).
-#[derive(Debug, Clone, Serialize)]
-pub struct BenchReport {
-    /// The build's fingerprint (a hash of `dataset.json`'s tables).
-    pub dataset_fingerprint: String,
-    /// `part_wise` or `object_wise`.
-    pub split_mode: String,
-    /// The split (`train`, `val` or `test`).
-    pub split: String,
-    /// The language mode of the instructions without one_best_part.
-    pub language_mode: String,
-    /// Which observations were detected on.
-    pub observation: Observation,
-    /// Where the part-grounding region came from: the model's name, or the ORACLE.
-    pub grounding: String,
-    /// What highest-score selection ranked by: the scorer's name.
-    pub scorer: String,
-    /// Seed of every random stream (instruction order, view choice, sampling, selection).
-    pub seed: u64,
-    /// The `[grasp_detect]` settings the candidates were sampled with.
-    pub detect: DetectParams,
-    /// Instructions without / with one_best_part.
-    pub instructions_mode: usize,
-    /// The number of one_best_part instructions (see `instructions_mode`).
-    pub instructions_one_best_part: usize,
-    /// What the region, the scorer and the execution were, in words.
-    pub notes: Vec<String>,
-    /// The table's rows, one per configuration, in the paper's order.
-    pub rows: Vec<BenchRow>,
-    /// Every instruction's outcomes, in run order.
-    pub instructions: Vec<InstructionReport>,
 }
 
 #[derive(Debug, Clone)]
@@ -382,26 +254,24 @@ fn observed_points(
 }
 
 /// Judges a chosen candidate's MuJoCo trial: lifted, both fingers on the instructed part,
-/// and what the mesh says of the hand at the grasp pose.
+/// and what the mesh says of the hand at the grasp pose (`verdict`).
 fn judge(
     (out, contacts): (
         langshape_grasp_label::TrialOutcome,
         langshape_grasp_label::FingerContacts,
     ),
     sim: &ObjectSim,
-    mesh_scene: &GraspScene<'_>,
-    g: &langshape_grasp_detect::Candidate,
+    verdict: GripperVerdict,
     part_label: u8,
 ) -> Exec {
     let [l, r] = sim.lookup.finger_labels(&contacts);
     let finger_parts = [finger_part(&l), finger_part(&r)];
-    let hand = sim.gripper.boxes(g.open_width_m);
     Exec {
         lifted: out.success,
         on_part: finger_parts == [Some(part_label); 2],
         failure: out.failure.map(|f| f.as_str().to_string()),
         finger_parts,
-        mesh_check: verdict_name(mesh_scene.check_gripper(&g.cloud_from_grasp, &hand)),
+        mesh_check: verdict_name(verdict),
     }
 }
 
@@ -508,12 +378,25 @@ pub(crate) fn run_instruction(
             let exec = pick.map(|i| {
                 done.entry(i).or_insert_with(|| {
                     let g = &det.candidates[i];
-                    let trial = scene.run_trial_with_contacts(
-                        &mut data,
-                        &g.cloud_from_grasp,
-                        g.open_width_m,
-                    );
-                    judge(trial, sim, mesh_scene, g, ins.part_label)
+                    let (pose, w) = (&g.cloud_from_grasp, g.open_width_m);
+                    let mut trial = scene.run_trial_with_contacts(&mut data, pose, w);
+                    let hand = sim.gripper.boxes(w);
+                    let verdict = mesh_scene.check_gripper(pose, &hand);
+                    // The labels' scenes are cut where their sampled grasps meet a piece; a
+                    // candidate clear of the mesh gets the same before its penetration counts.
+                    if trial.0.failure == Some(FailureReason::InitialPenetration)
+                        && verdict == GripperVerdict::Free
+                        && let Ok(Some(cut)) = cleared_scene(
+                            sim,
+                            world_from_object.as_ref().filter(|_| sim_table),
+                            (*pose, w),
+                            &ins.object_id,
+                        )
+                        && let Ok(mut cut_data) = cut.make_data()
+                    {
+                        trial = cut.run_trial_with_contacts(&mut cut_data, pose, w);
+                    }
+                    judge(trial, sim, verdict, ins.part_label)
                 })
             });
             let outcome = InstructionOutcome {
@@ -656,55 +539,6 @@ pub fn benchmark(opts: &BenchOptions) -> Result<BenchReport> {
     })
 }
 
-/// Table IV's rows: each configuration's metrics over the instructions, the relative
-/// increase of highest-score over random selection, and the paper's figures beside them.
-fn table_rows(
-    configs: &[Configuration],
-    reports: &[InstructionReport],
-    split_mode: SplitMode,
-) -> Vec<BenchRow> {
-    let mut rows: Vec<BenchRow> = configs
-        .iter()
-        .enumerate()
-        .map(|(k, c)| {
-            let outs: Vec<InstructionOutcome> = reports
-                .iter()
-                .flat_map(|r| r.outcomes.iter())
-                .filter(|o| o.row == k)
-                .map(|o| o.outcome)
-                .collect();
-            BenchRow {
-                config: *c,
-                metrics: summarize(&outs),
-                relative_increase_part_agnostic: None,
-                relative_increase_part_specific: None,
-                paper: paper_row(split_mode, k),
-            }
-        })
-        .collect();
-    for h in 0..rows.len() {
-        let c = rows[h].config;
-        if c.selection != Selection::HighestScore {
-            continue;
-        }
-        let Some(r) = rows.iter().position(|x| {
-            x.config.selection == Selection::Random
-                && x.config.area == c.area
-                && x.config.one_best_part == c.one_best_part
-        }) else {
-            continue;
-        };
-        let (mh, mr) = (rows[h].metrics.clone(), rows[r].metrics.clone());
-        let agn = relative_increase(mh.part_agnostic_success, mr.part_agnostic_success);
-        let spec = relative_increase(mh.part_specific_success, mr.part_specific_success);
-        for i in [h, r] {
-            rows[i].relative_increase_part_agnostic = Some(agn);
-            rows[i].relative_increase_part_specific = Some(spec);
-        }
-    }
-    rows
-}
-
 /// The report's notes: what the region, the scorer and the execution were.
 fn report_notes(opts: &BenchOptions, grounding: &Grounding, scoring: &Scoring) -> Vec<String> {
     let mut notes = vec![
@@ -712,7 +546,8 @@ fn report_notes(opts: &BenchOptions, grounding: &Grounding, scoring: &Scoring) -
         format!("highest-score selection ranks by: {}", scoring.name),
         format!(
             "execution: the dataset's MuJoCo close-lift-shake trial in the object frame \
-             (cached convex decomposition; {}); part-specific = lifted and the majority of \
+             (cached convex decomposition, its pieces cut where the open hand of a candidate \
+             clear of the mesh meets them; {}); part-specific = lifted and the majority of \
              each finger's contacts on the instructed part's mesh faces",
             if opts.sim_table && opts.observation != Observation::Full {
                 "the view's table plane under the object, gravity and the lift along its up"
@@ -742,72 +577,4 @@ fn report_notes(opts: &BenchOptions, grounding: &Grounding, scoring: &Scoring) -
         Observation::Full => {}
     }
     notes
-}
-
-/// The table, laid out like the paper's Table IV, with the paper's figures beside ours.
-pub fn print_table(r: &BenchReport) {
-    langshape_dataset::outln!(
-        "Fine-grained grasping in simulation ({} split, {} set; {} `{}` + {} one_best_part instructions, {} views)",
-        r.split_mode,
-        r.split,
-        r.instructions_mode,
-        r.language_mode,
-        r.instructions_one_best_part,
-        r.observation.as_str()
-    );
-    for n in &r.notes {
-        langshape_dataset::outln!("  note: {n}");
-    }
-    langshape_dataset::outln!(
-        "{:<13} {:<15} {:<14} {:<4} {:>15} {:>7} {:>15} {:>7} {:>7} {:>7}  | paper: agn.  spec.  cost",
-        "model",
-        "sampling area",
-        "selection",
-        "obp",
-        "part-agnostic",
-        "|d|",
-        "part-specific",
-        "|d|",
-        "trials",
-        "->part"
-    );
-    let d = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
-    for row in &r.rows {
-        let m = &row.metrics;
-        let c = &row.config;
-        let paper = row.paper.map_or(String::new(), |p| {
-            format!(
-                "{:.3}  {:.3}  {}",
-                p.part_agnostic_success,
-                p.part_specific_success,
-                p.trial_cost.map_or("-".into(), |t| format!("{t:.3}"))
-            )
-        });
-        langshape_dataset::outln!(
-            "{:<13} {:<15} {:<14} {:<4} {:>15} {:>7} {:>15} {:>7} {:>7.2} {:>7.2}  |        {}",
-            c.model,
-            c.area.as_str(),
-            c.selection.as_str(),
-            if c.one_best_part { "yes" } else { "no" },
-            format!(
-                "{:.3} ({}/{})",
-                m.part_agnostic_success, m.lifted, m.instructions
-            ),
-            d(row.relative_increase_part_agnostic),
-            format!(
-                "{:.3} ({}/{})",
-                m.part_specific_success, m.part_specific, m.instructions
-            ),
-            d(row.relative_increase_part_specific),
-            m.trial_cost,
-            m.part_trial_cost,
-            paper
-        );
-    }
-}
-
-/// Writes the report as pretty JSON.
-pub fn write_json(r: &BenchReport, path: &Path) -> Result<()> {
-    let text = serde_json::to_string_pretty(r)? + "\n";
-    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
