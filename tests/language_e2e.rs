@@ -114,22 +114,6 @@ fn flaky_llm_server() -> (String, std::sync::Arc<std::sync::atomic::AtomicU64>) 
     })
 }
 
-fn files_containing(root: &Path, needle: &str) -> Vec<PathBuf> {
-    let mut hits = Vec::new();
-    let mut stack = vec![root.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap().flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if String::from_utf8_lossy(&std::fs::read(&p).unwrap()).contains(needle) {
-                hits.push(p);
-            }
-        }
-    }
-    hits
-}
-
 #[test]
 fn llm_language_build_survives_failures_resends_nothing_and_never_leaks_the_key() {
     const KEY: &str = "sk-e2e-31415926-secret-do-not-leak";

@@ -8,7 +8,6 @@
 mod support;
 use support::*;
 
-use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -44,48 +43,6 @@ fn hostile_server() -> (String, Arc<AtomicU64>) {
             _ => LlmReply::answer(&user),
         }
     })
-}
-
-/// Every file under `root` whose bytes contain `needle` (Parquet pages are zstd-compressed,
-/// so the Parquet files are also searched after decoding every string column).
-fn files_containing(root: &Path, needle: &str) -> Vec<PathBuf> {
-    let mut hits = Vec::new();
-    let mut stack = vec![root.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap().flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-                continue;
-            }
-            let bytes = std::fs::read(&p).unwrap();
-            let mut text = String::from_utf8_lossy(&bytes).into_owned();
-            if p.extension().is_some_and(|x| x == "parquet") {
-                text += &parquet_text(&p);
-            }
-            if text.contains(needle) {
-                hits.push(p);
-            }
-        }
-    }
-    hits
-}
-
-/// The decoded string and list-of-string values of a Parquet file, as debug text.
-fn parquet_text(p: &Path) -> String {
-    let f = std::fs::File::open(p).unwrap();
-    let r = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f)
-        .unwrap()
-        .build()
-        .unwrap();
-    let mut out = String::new();
-    for b in r {
-        let b = b.unwrap();
-        for col in b.columns() {
-            out += &format!("{col:?}");
-        }
-    }
-    out
 }
 
 #[test]

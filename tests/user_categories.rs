@@ -159,7 +159,7 @@ fn declared_categories_build_end_to_end_with_words_in_every_mode() {
         "not an `I` clause: {drafted}"
     );
     assert!(
-        !files_hold(tmp.path(), "sk-draft-test-never-written"),
+        files_containing(tmp.path(), "sk-draft-test-never-written").is_empty(),
         "the key is never written"
     );
     // A second run has nothing left to draft.
@@ -307,22 +307,4 @@ fn check_published(out: &Path) {
         card.contains("| hammer | `hammer` | 50 head, 51 handle |"),
         "{card}"
     );
-}
-
-fn files_hold(root: &Path, needle: &str) -> bool {
-    let mut stack = vec![root.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap().flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if std::fs::read(&p)
-                .map(|b| String::from_utf8_lossy(&b).contains(needle))
-                .unwrap_or(false)
-            {
-                return true;
-            }
-        }
-    }
-    false
 }

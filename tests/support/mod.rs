@@ -315,3 +315,45 @@ pub fn stage_runs(report: &str) -> BTreeMap<String, String> {
 /// Six categories that cover handles, blades, legs, flat tops, straps and hinges: the small
 /// builds of the end-to-end tests.
 pub const SMALL: &[&str] = &["mug", "knife", "chair", "table", "bag", "laptop"];
+
+/// Every file under `root` whose bytes contain `needle` (Parquet pages are zstd-compressed,
+/// so the Parquet files are also searched after decoding every string column).
+pub fn files_containing(root: &Path, needle: &str) -> Vec<PathBuf> {
+    let mut hits = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+                continue;
+            }
+            let bytes = std::fs::read(&p).unwrap();
+            let mut text = String::from_utf8_lossy(&bytes).into_owned();
+            if p.extension().is_some_and(|x| x == "parquet") {
+                text += &parquet_text(&p);
+            }
+            if text.contains(needle) {
+                hits.push(p);
+            }
+        }
+    }
+    hits
+}
+
+/// The decoded string and list-of-string values of a Parquet file, as debug text.
+pub fn parquet_text(p: &Path) -> String {
+    let f = std::fs::File::open(p).unwrap();
+    let r = ParquetRecordBatchReaderBuilder::try_new(f)
+        .unwrap()
+        .build()
+        .unwrap();
+    let mut out = String::new();
+    for b in r {
+        let b = b.unwrap();
+        for col in b.columns() {
+            out += &format!("{col:?}");
+        }
+    }
+    out
+}

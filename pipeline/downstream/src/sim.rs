@@ -202,6 +202,19 @@ pub(crate) fn build_sims(
     sims.into_iter().collect()
 }
 
+/// The trial scene of `d` on the table of a view with `world_from_object` (the placement's
+/// plane under the object), or without one.
+fn compile(
+    sim: &ObjectSim,
+    d: &Decomposition,
+    table: Option<&TablePlane>,
+) -> Result<TrialScene, langshape_grasp_label::LabelError> {
+    match table {
+        Some(t) => TrialScene::on_table(d, sim.scene.mass_kg, &sim.gripper, &sim.label, t),
+        None => TrialScene::new(d, sim.scene.mass_kg, &sim.gripper, &sim.label),
+    }
+}
+
 /// The trial scene of a view with a table (`world_from_object`): the placement's plane under
 /// the object; None for a view without one (a full cloud), which keeps the labels' scene.
 pub(crate) fn table_scene(
@@ -211,22 +224,21 @@ pub(crate) fn table_scene(
 ) -> Result<Option<TrialScene>> {
     world_from_object
         .map(|w| {
-            TrialScene::on_table(
+            compile(
+                sim,
                 &sim.decomposition,
-                sim.scene.mass_kg,
-                &sim.gripper,
-                &sim.label,
-                &TablePlane::from_world_from_object(w),
+                Some(&TablePlane::from_world_from_object(w)),
             )
             .with_context(|| format!("{object_id}: MuJoCo scene on the view's table"))
         })
         .transpose()
 }
 
-/// The scene of `scene_of` recompiled with the pieces the open hand of `grasp` (object-frame
-/// pose, opening) sinks into cut further, as the labels' scenes are cut for their sampled
-/// grasps ([`langshape_grasp_label::clear_grasps_with`]); `None` when no cut clears the hand
-/// (a genuine collision, or pieces that cannot be cut). For a candidate whose trial reported an
+/// The object's scene (on the view's table when `world_from_object` is given) recompiled
+/// with the pieces the open hand of `grasp` (object-frame pose, opening) sinks into cut
+/// further, as the labels' scenes are cut for their sampled grasps
+/// ([`langshape_grasp_label::clear_grasps_with`]); `None` when no cut clears the hand (a
+/// genuine collision, or pieces that cannot be cut). For a candidate whose trial reported an
 /// initial penetration while the hand is free of the mesh.
 pub(crate) fn cleared_scene(
     sim: &ObjectSim,
@@ -235,16 +247,12 @@ pub(crate) fn cleared_scene(
     object_id: &str,
 ) -> Result<Option<TrialScene>> {
     let table = world_from_object.map(TablePlane::from_world_from_object);
-    let compile = |d: &Decomposition| match &table {
-        Some(t) => TrialScene::on_table(d, sim.scene.mass_kg, &sim.gripper, &sim.label, t),
-        None => TrialScene::new(d, sim.scene.mass_kg, &sim.gripper, &sim.label),
-    };
     let (_, scene, c) = langshape_grasp_label::clear_grasps_with(
         &sim.mesh,
         sim.decomposition.clone(),
         &sim.label,
         &[grasp],
-        &compile,
+        &|d| compile(sim, d, table.as_ref()),
     )
     .with_context(|| format!("{object_id}: MuJoCo scene cut for a grasp"))?;
     Ok((c.cuts > 0 && c.grasps_still_met == 0).then_some(scene))

@@ -27,8 +27,6 @@ pub struct Clearance {
     pub grasps_still_met: u32,
     /// Pieces cut in two.
     pub cuts: u32,
-    /// Scenes compiled after the first.
-    pub recompiles: u32,
 }
 
 /// The grasps (by index) whose open hand meets a piece, and the pieces met, ascending.
@@ -116,7 +114,6 @@ pub fn clear_grasps_with(
             break;
         }
         scene = compile(&d)?;
-        out.recompiles += 1;
         let (still, next) = met_by(&scene, grasps)?;
         out.grasps_still_met = still.len() as u32;
         pieces = next;
