@@ -343,14 +343,8 @@ pub fn files_containing(root: &Path, needle: &str) -> Vec<PathBuf> {
 
 /// The decoded string and list-of-string values of a Parquet file, as debug text.
 pub fn parquet_text(p: &Path) -> String {
-    let f = std::fs::File::open(p).unwrap();
-    let r = ParquetRecordBatchReaderBuilder::try_new(f)
-        .unwrap()
-        .build()
-        .unwrap();
     let mut out = String::new();
-    for b in r {
-        let b = b.unwrap();
+    for b in read_batches(p) {
         for col in b.columns() {
             out += &format!("{col:?}");
         }
