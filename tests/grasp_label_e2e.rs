@@ -110,7 +110,7 @@ fn every_grasp_gets_a_mujoco_label_independent_of_threads_and_cached_decompositi
         "glabel",
         &["mug", "knife"],
         2,
-        &format!("{extra}\n[grasp_label.trial]\nfinger_force_n = 5.0\n"),
+        &format!("{extra}\n[grasp_label.trial]\nhold_time_s = 0.1\n"),
     );
     let report = ok(&[
         "build",
@@ -223,4 +223,72 @@ fn robotiq_2f85_adapter_labels_every_grasp() {
         e.contains("gripper") && e.contains("remove the [gripper] section"),
         "{e}"
     );
+}
+
+#[test]
+fn label_agreement_reexecutes_the_builds_grasps_on_a_table_and_with_the_2f85() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = manifest(
+        tmp.path(),
+        "agree",
+        &["mug"],
+        1,
+        "[grasp_sample]\ngrasps_per_part = 6\n\n[grasp_label.robust]\ntrials = 0\n",
+    );
+    let out = tmp.path().join("out");
+    build_ok(&m, &out);
+    let labels = grasp_label_rows(&out);
+    let report = |extra: &[&str]| -> serde_json::Value {
+        let json = tmp.path().join("agreement.json");
+        let mut args = vec!["label-agreement", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--json", json.to_str().unwrap()]);
+        let text = ok(&args);
+        assert!(text.contains("kappa"), "{text}");
+        serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap()
+    };
+    // On the table: every grasp whose hand clears it is executed once, the rest are counted.
+    let table = report(&["--setup", "table"]);
+    let all = &table["groups"][0];
+    let executed = all["grasps"].as_u64().unwrap();
+    let unreachable = table["unreachable"].as_u64().unwrap();
+    assert_eq!(executed + unreachable, labels.len() as u64, "{table}");
+    assert!(executed > 0, "{table}");
+    let build_share = all["build_success"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&build_share), "{table}");
+    // The 2F-85 on the same grasps: all of them.
+    let toml = tmp.path().join("2f85.toml");
+    std::fs::write(
+        &toml,
+        format!(
+            "[grasp_label.user_gripper]\nmjcf = \"{}\"\nbase_body = \"base_mount\"\n\
+             close_actuator = \"fingers_actuator\"\nctrl_open = 0.0\nctrl_closed = 255.0\n\
+             finger_bodies = [\"left_pad\", \"right_pad\"]\ntcp_offset_m = [0.0, 0.0, 0.145]\n\
+             tcp_quat_wxyz = [0.5, -0.5, -0.5, -0.5]\n",
+            robotiq_2f85_mjcf().display()
+        ),
+    )
+    .unwrap();
+    let two_f = report(&[
+        "--setup",
+        "gripper",
+        "--gripper-toml",
+        toml.to_str().unwrap(),
+    ]);
+    let all = &two_f["groups"][0];
+    assert_eq!(
+        all["grasps"].as_u64().unwrap(),
+        labels.len() as u64,
+        "{two_f}"
+    );
+    let share = labels.iter().filter(|l| l.success).count() as f64 / labels.len() as f64;
+    assert!((all["build_success"].as_f64().unwrap() - share).abs() < 1e-12);
+    // A gripper setup without its adapter names the flag.
+    let e = err(&[
+        "label-agreement",
+        out.to_str().unwrap(),
+        "--setup",
+        "gripper",
+    ]);
+    assert!(e.contains("--gripper-toml"), "{e}");
 }

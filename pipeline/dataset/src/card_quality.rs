@@ -37,6 +37,23 @@ pub fn grasp_label_quality(s: &mut String, q: &LabelQuality) {
         opt(q.auc_force_closure_mu),
         opt(q.auc_ferrari_canny)
     );
+    if let Some(auc) = q.auc_twin_margin {
+        let _ = writeln!(
+            s,
+            "\nThe trial's analytic twin (`twin_margin`: the pads' friction patches at the set grip force against the object's gravity and inertia at the lift's and the shake's peak accelerations; positive where the grasp should hold) predicts it with ROC AUC {auc:.3}."
+        );
+    }
+    if let (Some([m50, m90]), Some([r50, r90])) = (q.held_slip_m, q.held_slip_rad) {
+        let _ = writeln!(
+            s,
+            "\nHeld grasps move in the pads by {:.2} mm at the centre of mass (median; 90th percentile {:.2} mm) and turn {:.2} degrees (median; 90th percentile {:.2}).",
+            m50 * 1e3,
+            m90 * 1e3,
+            r50.to_degrees(),
+            r90.to_degrees()
+        );
+    }
+    failure_causes(s, q);
     if !q.calibration.is_empty() {
         s.push_str("\nCalibration: nominal success among the grasps with each number of robust successes.\n\n| robust successes | grasps | nominal success |\n|---:|---:|---:|\n");
         for b in &q.calibration {
@@ -57,5 +74,37 @@ pub fn grasp_label_quality(s: &mut String, q: &LabelQuality) {
                 opt(g.robust_success_mean)
             );
         }
+    }
+}
+
+/// The per-category table of nominal failures by cause, with the share the twin explains.
+fn failure_causes(s: &mut String, q: &LabelQuality) {
+    const CAUSES: [&str; 5] = ["force", "torque", "collision", "missed", "instability"];
+    if q.per_category
+        .iter()
+        .all(|g| g.failures_by_cause.is_empty())
+    {
+        return;
+    }
+    s.push_str("\nNominal failures by cause: `force` and `torque` are slips and losses by what limits the grasp in the twin, `collision` an initial penetration; the last column is the share of the category's failures with a negative twin margin.\n\n| category | success | force | torque | collision | missed | instability | explained by the twin |\n|---|---:|---:|---:|---:|---:|---:|---:|\n");
+    for g in &q.per_category {
+        let counts: Vec<String> = CAUSES
+            .iter()
+            .map(|c| {
+                g.failures_by_cause
+                    .get(*c)
+                    .copied()
+                    .unwrap_or(0)
+                    .to_string()
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {} | {:.3} | {} | {} |",
+            g.name,
+            g.nominal_success,
+            counts.join(" | "),
+            opt(g.failures_explained_by_twin)
+        );
     }
 }

@@ -28,6 +28,13 @@ pub struct GroupQuality {
     pub nominal_success: f64,
     /// Mean robust success probability; null without robust trials.
     pub robust_success_mean: Option<f64>,
+    /// Nominal failures by cause: `force` and `torque` (a slip or a loss, by what limits the
+    /// grasp in the analytic twin), `collision` (initial penetration), `missed`, `instability`.
+    #[serde(default)]
+    pub failures_by_cause: BTreeMap<String, u64>,
+    /// Share of the nominal failures whose twin margin is negative (the twin explains them).
+    #[serde(default)]
+    pub failures_explained_by_twin: Option<f64>,
 }
 
 /// Grasps with a given number of robust successes, and how often their nominal trial held.
@@ -62,6 +69,15 @@ pub struct LabelQuality {
     pub auc_force_closure_mu: Option<f64>,
     /// ROC AUC of the Ferrari-Canny L1 quality for success.
     pub auc_ferrari_canny: Option<f64>,
+    /// ROC AUC of the analytic twin's margin for success.
+    #[serde(default)]
+    pub auc_twin_margin: Option<f64>,
+    /// Median and 90th percentile of the held grasps' slip of the centre of mass, metres.
+    #[serde(default)]
+    pub held_slip_m: Option<[f64; 2]>,
+    /// Median and 90th percentile of the held grasps' rotation in the pads, radians.
+    #[serde(default)]
+    pub held_slip_rad: Option<[f64; 2]>,
     /// Failures of the nominal trial by reason.
     pub failure_reasons: BTreeMap<String, u64>,
     /// Per category, by name.
@@ -81,6 +97,10 @@ struct Row {
     robust: Option<(u32, u32)>,
     mu: f64,
     ferrari_canny: f64,
+    /// The twin's margin and what limits the grasp in it (null for builds before 0059).
+    twin: Option<(f64, String)>,
+    /// Slip of the centre of mass (m) and rotation (rad) in the pads.
+    slip: Option<(f64, f64)>,
 }
 
 fn column<'b, T: 'static>(b: &'b RecordBatch, name: &str) -> Option<&'b T> {
@@ -164,6 +184,10 @@ fn rows(dir: &BuildDir, tables: &BTreeMap<String, TableEntry>) -> Result<Vec<Row
         "failure_reason",
         "robust_trials",
         "robust_successes",
+        "twin_margin",
+        "twin_limit",
+        "slip_m",
+        "slip_rad",
     ];
     let mut out = Vec::new();
     for b in batches(dir, tables, "grasp_labels", &cols)? {
@@ -178,6 +202,14 @@ fn rows(dir: &BuildDir, tables: &BTreeMap<String, TableEntry>) -> Result<Vec<Row
         ) else {
             continue;
         };
+        let (margin, limit) = (
+            column::<Float64Array>(&b, "twin_margin"),
+            column::<StringArray>(&b, "twin_limit"),
+        );
+        let (slip_m, slip_rad) = (
+            column::<Float64Array>(&b, "slip_m"),
+            column::<Float64Array>(&b, "slip_rad"),
+        );
         for i in 0..b.num_rows() {
             let object = id.value(i);
             let category = cats.get(object).cloned().unwrap_or_default();
@@ -197,6 +229,10 @@ fn rows(dir: &BuildDir, tables: &BTreeMap<String, TableEntry>) -> Result<Vec<Row
                 robust: (k.value(i) > 0).then(|| (s.value(i), k.value(i))),
                 mu,
                 ferrari_canny: fc,
+                twin: margin
+                    .zip(limit)
+                    .map(|(m, l)| (m.value(i), l.value(i).to_string())),
+                slip: slip_m.zip(slip_rad).map(|(m, r)| (m.value(i), r.value(i))),
             });
         }
     }
@@ -216,19 +252,59 @@ fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
     (n > 0).then(|| sum / n as f64)
 }
 
+/// Why a nominal trial failed, by cause: a slip or loss is the twin's limit.
+fn cause(r: &Row) -> Option<&str> {
+    let f = r.failure.as_deref()?;
+    Some(match f {
+        "missed" => "missed",
+        "initial_penetration" => "collision",
+        "instability" => "instability",
+        _ => match r.twin.as_ref().map(|(_, l)| l.as_str()) {
+            Some("torque") => "torque",
+            Some("no_contact") => "missed",
+            _ => "force",
+        },
+    })
+}
+
 fn groups(rows: &[Row], key: impl Fn(&Row) -> &str) -> Vec<GroupQuality> {
     let mut by: BTreeMap<&str, Vec<&Row>> = BTreeMap::new();
     for r in rows {
         by.entry(key(r)).or_default().push(r);
     }
     by.into_iter()
-        .map(|(name, rs)| GroupQuality {
-            name: name.to_string(),
-            grasps: rs.len() as u64,
-            nominal_success: share(rs.iter().filter(|r| r.success).count(), rs.len()),
-            robust_success_mean: mean(rs.iter().filter_map(|r| p(r))),
+        .map(|(name, rs)| {
+            let mut failures_by_cause = BTreeMap::new();
+            for c in rs.iter().filter_map(|r| cause(r)) {
+                *failures_by_cause.entry(c.to_string()).or_default() += 1;
+            }
+            let failed: Vec<&&Row> = rs.iter().filter(|r| !r.success).collect();
+            let explained = failed
+                .iter()
+                .filter(|r| r.twin.as_ref().is_some_and(|(m, _)| *m < 0.0))
+                .count();
+            GroupQuality {
+                name: name.to_string(),
+                grasps: rs.len() as u64,
+                nominal_success: share(rs.iter().filter(|r| r.success).count(), rs.len()),
+                robust_success_mean: mean(rs.iter().filter_map(|r| p(r))),
+                failures_by_cause,
+                failures_explained_by_twin: (!failed.is_empty()
+                    && failed.iter().all(|r| r.twin.is_some()))
+                .then(|| share(explained, failed.len())),
+            }
         })
         .collect()
+}
+
+/// The median and the 90th percentile of `v` (nearest rank), `None` when empty.
+fn median_p90(mut v: Vec<f64>) -> Option<[f64; 2]> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+    Some([at(0.5), at(0.9)])
 }
 
 /// The report over the committed `grasps`, `grasp_labels` and `objects` shards.
@@ -301,6 +377,28 @@ fn from_rows(rows: &[Row]) -> LabelQuality {
                 .map(|r| (r.ferrari_canny, target(r)))
                 .collect::<Vec<_>>(),
         ),
+        auc_twin_margin: if rows.iter().all(|r| r.twin.is_some()) {
+            roc_auc(
+                &rows
+                    .iter()
+                    .filter_map(|r| r.twin.as_ref().map(|(m, _)| (*m, target(r))))
+                    .collect::<Vec<_>>(),
+            )
+        } else {
+            None
+        },
+        held_slip_m: median_p90(
+            rows.iter()
+                .filter(|r| r.success)
+                .filter_map(|r| r.slip.map(|s| s.0))
+                .collect(),
+        ),
+        held_slip_rad: median_p90(
+            rows.iter()
+                .filter(|r| r.success)
+                .filter_map(|r| r.slip.map(|s| s.1))
+                .collect(),
+        ),
         failure_reasons,
         per_category: groups(rows, |r| r.category.as_str()),
         per_part: groups(rows, |r| r.part.as_str()),
@@ -321,6 +419,8 @@ mod tests {
             robust,
             mu,
             ferrari_canny: -mu,
+            twin: Some((0.5 - mu, "torque".into())),
+            slip: Some((0.001, 0.01)),
         }
     }
 
@@ -346,6 +446,12 @@ mod tests {
         assert_eq!(q.auc_target, "robust_majority");
         // Robust successes: mu 0.1 and 0.3; failures 0.5 and 0.9: a lower mu always wins.
         assert_eq!(q.auc_force_closure_mu, Some(1.0));
+        assert_eq!(q.auc_twin_margin, Some(1.0));
+        // Both failures are missed grasps (the cause comes from the trial, not the twin).
+        assert_eq!(q.per_category[0].failures_by_cause["missed"], 2);
+        // 0.5 - mu: the failures at mu 0.3 and 0.9 have margins 0.2 and -0.4.
+        assert_eq!(q.per_category[0].failures_explained_by_twin, Some(0.5));
+        assert_eq!(q.held_slip_m, Some([0.001, 0.001]));
         let nominal = from_rows(&[row(true, None, 0.1), row(false, None, 0.2)]);
         assert_eq!(
             (nominal.flip_rate, nominal.auc_target.as_str()),

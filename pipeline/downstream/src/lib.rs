@@ -6,12 +6,14 @@
 //! * [`scorer`]: `train-scorer` and `eval-scorer`;
 //! * [`grasp`]: `grasp`, part-aware detection on one cloud;
 //! * [`benchmark`]: `benchmark-grasping`, the paper's Table IV in MuJoCo;
+//! * [`agreement`]: `label-agreement`, the build's grasps re-executed in a second setup;
 //! * below them: [`input`] (what every command is given), [`scoring`] (the scorers and
 //!   grounders the detector plugs in), [`sim`] (executing grasps in MuJoCo) and
 //!   [`detected`] (the detector's candidates as scorer examples).
 
 #![warn(missing_docs)]
 
+pub mod agreement;
 pub mod benchmark;
 pub mod detected;
 pub mod grasp;

@@ -15,6 +15,7 @@ pub mod finalize;
 pub mod grasp;
 pub mod ground;
 pub mod k8s;
+pub mod label_agreement;
 pub mod plan;
 pub mod preview;
 pub mod slurm;
@@ -179,6 +180,15 @@ pub enum Command {
     ///               --scorer build/grounding-models/scorer-part_wise
     #[command(verbatim_doc_comment)]
     BenchmarkGrasping(benchmark_grasping::Args),
+    /// Re-execute a build's grasps in a second MuJoCo setup and compare the labels: on a
+    /// table under the object (instead of the labels' support force), for the grasps whose
+    /// hand clears it, or closed by a user MJCF gripper (e.g. the Menagerie Robotiq 2F-85) instead of the
+    /// default jaw. Prints success in both, the share alike and Cohen's kappa, per category.
+    ///
+    /// Examples: langshape label-agreement build/tiny --setup table
+    ///           langshape label-agreement build/tiny --setup gripper --gripper-toml 2f85.toml
+    #[command(verbatim_doc_comment)]
+    LabelAgreement(label_agreement::Args),
     /// Without MANIFEST: time the per-object stages on procedural objects, one core. With
     /// MANIFEST (e.g. manifests/bench.toml): build it end to end in a temporary folder at
     /// each --threads count and at 2x the objects, and print per stage objects per minute,
@@ -207,6 +217,7 @@ impl Command {
             Command::EvalScorer(a) => eval_scorer::run(a),
             Command::Grasp(a) => grasp::run(a),
             Command::BenchmarkGrasping(a) => benchmark_grasping::run(a),
+            Command::LabelAgreement(a) => label_agreement::run(a),
             Command::Bench(a) => bench::run(a),
         }
     }

@@ -13,9 +13,10 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use langshape_geometry::rng::SeedKey;
+use langshape_geometry::sample::SurfaceSampler;
 use langshape_geometry::{Mesh, Pose, pose_from_row_major};
 use langshape_grasp_label::{
-    Decomposition, LabelError, LabelParams, Perturbation, RobustOutcome, TrialScene,
+    Decomposition, LabelError, LabelParams, Perturbation, RobustOutcome, TrialScene, TwinObject,
     clear_sampled_grasps, decompose,
 };
 use langshape_schema::grasp_labels::{GraspLabelRecord, grasp_labels_to_batch};
@@ -48,7 +49,9 @@ impl Step<BuildContext> for GraspLabel {
         // 3: recorded masses, impratio 100, robust trials.
         // 4: pieces standing out of the mesh are cut (`vhacd.max_protrusion_m`).
         // 5: pieces the sampled grasps' open hands meet are cut (`clearance_rounds`).
-        5
+        // 6: the default jaw is a 2F-85 (coupled, force-controlled), torsion counted once,
+        // jerk-limited moves, held at the centre of mass, the twin's margin (decision 0059).
+        6
     }
 
     fn deps(&self) -> &'static [&'static str] {
@@ -109,14 +112,9 @@ impl Step<BuildContext> for GraspLabel {
             let (d, scene, _) =
                 clear_sampled_grasps(&mesh, d, rec.mass_kg, gripper, params, &grasps)
                     .map_err(|e| fail(&e))?;
-            label_grasps(
-                &scene,
-                rows,
-                params,
-                input.ctx.manifest.build.seed,
-                d.mesh_volume_m3,
-            )
-            .map_err(|e| fail(&e))
+            let seed = input.ctx.manifest.build.seed;
+            let twin = scene.twin_object(twin_surface(&mesh, seed, &rec.object_id));
+            label_grasps(&scene, &twin, rows, params, seed, d.mesh_volume_m3).map_err(|e| fail(&e))
         });
         let objects_done = per_object.len() as u64;
         let rows: Vec<GraspLabelRecord> = per_object.into_iter().flatten().collect();
@@ -154,10 +152,36 @@ fn grasp_perturbations(
         .collect()
 }
 
-/// Runs every grasp of one object (the nominal trial, then the robust ones), one `MjData`
-/// and one perturbable model per rayon worker, results in input order.
+/// Spacing of the surface points the analytic twin finds the pads' patches among, metres.
+const TWIN_SPACING_M: f64 = 0.0015;
+
+/// Points on the object's surface for the twin, about [`TWIN_SPACING_M`] apart (5k to 100k),
+/// from the object's own seed.
+fn twin_surface(
+    mesh: &Mesh,
+    build_seed: u64,
+    object_id: &str,
+) -> Vec<langshape_grasp_label::twin::Point3<f64>> {
+    let sampler = SurfaceSampler::new(mesh);
+    let n = (sampler.total_area() / (TWIN_SPACING_M * TWIN_SPACING_M)).clamp(5e3, 1e5) as usize;
+    let mut rng = SeedKey {
+        build_seed,
+        stage: "grasp_label.twin",
+        object_id,
+        part: -1,
+        index: 0,
+    }
+    .rng();
+    let mut samples = Vec::with_capacity(n);
+    sampler.sample_into(&mut rng, n, &mut samples);
+    samples.into_iter().map(|s| s.point).collect()
+}
+
+/// Runs every grasp of one object (the nominal trial, then the robust ones, and its twin),
+/// one `MjData` and one perturbable model per rayon worker, results in input order.
 pub(crate) fn label_grasps(
     scene: &TrialScene,
+    twin: &TwinObject,
     rows: &[&GraspRecord],
     params: &LabelParams,
     build_seed: u64,
@@ -190,14 +214,15 @@ pub(crate) fn label_grasps(
                     }
                     None => RobustOutcome::default(),
                 };
-                Ok((nominal, robust))
+                let verdict = scene.twin(twin, &pose, g.open_width_m);
+                Ok((nominal, robust, verdict))
             },
         )
         .collect();
     rows.iter()
         .zip(outcomes)
         .map(|(g, o)| {
-            let (o, r) = o?;
+            let (o, r, v) = o?;
             Ok(GraspLabelRecord {
                 object_id: g.object_id.clone(),
                 part_label: g.part_label,
@@ -206,6 +231,8 @@ pub(crate) fn label_grasps(
                 failure_reason: o.failure.map(|f| f.as_str().to_string()),
                 lift_m: o.lift_m,
                 slip_m: o.slip_m,
+                slip_rad: o.slip_rad,
+                grip_force_n: o.grip_force_n,
                 finger_contacts: o.finger_contacts,
                 closing_width_m: o.closing_width_m,
                 drop_time_s: o.drop_time_s,
@@ -216,6 +243,8 @@ pub(crate) fn label_grasps(
                 friction: params.friction,
                 density_kg_m3,
                 convex_pieces: scene.pieces as u32,
+                twin_margin: v.margin,
+                twin_limit: v.limit.as_str().to_string(),
                 robust_trials: r.trials,
                 robust_successes: r.successes,
                 robust_success_probability: r.probability(),

@@ -1,6 +1,6 @@
 //! Grasp success labels from MuJoCo physics (mujoco-rs, libmujoco 3.17): VHACD convex
 //! decomposition of the object, the MJCF model of object and gripper, and the close-lift-shake
-//! trial with its metrics and failure reason.
+//! trial with its metrics and failure reason, and the trial's analytic twin.
 //!
 //! Pure domain code: no shards, no files beyond a user gripper's MJCF. Threading is the
 //! caller's: compile one [`TrialScene`] per object (its `MjModel` is `Sync`), give every
@@ -15,6 +15,7 @@ pub mod contact_parts;
 pub mod decompose;
 pub mod error;
 pub mod measure;
+pub mod outcome;
 pub mod params;
 #[cfg(test)]
 mod probe;
@@ -22,6 +23,7 @@ mod protrusion;
 pub mod robust;
 pub mod scene;
 pub mod trial;
+pub mod twin;
 pub mod user_gripper;
 
 pub use clearance::{Clearance, clear_grasps_with, clear_sampled_grasps};
@@ -33,6 +35,7 @@ pub use params::{LabelParams, TrialParams, VhacdParams};
 pub use robust::{Perturbation, RobustOutcome, RobustParams, RobustWorker};
 pub use scene::{TablePlane, TrialScene};
 pub use trial::{FailureReason, FingerContacts, TrialOutcome};
+pub use twin::{TwinLimit, TwinObject, TwinVerdict};
 pub use user_gripper::{MeasureCache, UserGripper};
 
 #[cfg(test)]

@@ -219,6 +219,8 @@ impl UserGripper {
             } else {
                 hand.extent(2).max(finger_width_m)
             },
+            // A user gripper closes with its own actuator; these are the default jaw's.
+            ..GripperConfig::default()
         };
         config
             .validate()

@@ -53,7 +53,10 @@ impl Default for VhacdParams {
 }
 
 /// The close-lift-shake protocol. Times in seconds, distances in metres, angles in radians;
-/// "up" is +y of the object frame (the ShapeNet v2 frame) and gravity points along -y.
+/// "up" is +y of the object frame (the ShapeNet v2 frame) and gravity points along -y. The
+/// grip force and the closing speed are the gripper's (`[gripper]`); every motion of the hand
+/// follows a jerk-limited profile that starts and ends at rest
+/// (docs/decisions/0059-the-default-jaw-is-a-2f-85.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrialParams {
@@ -61,21 +64,25 @@ pub struct TrialParams {
     pub timestep_s: f64,
     /// The open gripper starts this far back along the approach.
     pub pre_grasp_offset_m: f64,
-    /// Duration of the approach from the pre-grasp pose to the grasp.
+    /// Duration of the approach from the pre-grasp pose to the grasp (a minimum-jerk move:
+    /// 3 cm in 0.12 s is 0.25 m/s on average, 0.47 m/s at most, a robot's final approach).
     pub approach_time_s: f64,
-    /// Longest closing phase; it ends earlier once the fingers stop moving.
+    /// The close ends on force (both pads touching, the jaw's actuator at the grip force), or
+    /// at the latest this long after the pads would have met at the closing speed.
     pub max_close_time_s: f64,
-    /// Grip force limit of each finger's position actuator (Robotiq 2F-85: 20-235 N).
-    pub finger_force_n: f64,
     /// How far the palm lifts the object.
     pub lift_height_m: f64,
-    /// The lift follows a smoothstep, peak acceleration 6 h / T^2: 0.12 m in 0.4 s is 4.5
-    /// m/s^2 (about 0.5 g, a brisk arm); 0.2 s was 18 m/s^2 and slipped sound grasps.
+    /// The lift is a minimum-jerk move (10u^3 - 15u^4 + 6u^5): peak acceleration
+    /// 10 / sqrt(3) h / T^2, 0.12 m in 0.4 s is 4.33 m/s^2 (0.44 g, a brisk arm), with no
+    /// step in velocity or acceleration.
     pub lift_time_s: f64,
-    /// Shake: `shake_cycles` sine oscillations of `shake_amplitude_rad` about each of two axes
-    /// (the grasp's closing axis, then its z axis), `shake_period_s` each. Peak angular
-    /// acceleration A (2 pi / T)^2: 0.25 rad at 0.4 s is 62 rad/s^2 (0.6 g at 10 cm from the
-    /// grip); 0.2 s was 4x that.
+    /// Shake: `shake_cycles` oscillations about each of two axes (the grasp's z axis, then
+    /// its approach axis x), `shake_period_s` each, of peak angle `shake_amplitude_rad`. The
+    /// profile A (sin wt - sin(2wt) / 2) starts and ends each cycle at rest with zero
+    /// acceleration; its peak angle is 1.299 A and its peak angular acceleration 2.736 A w^2:
+    /// 0.1 rad at 0.368 s is 61.4 rad/s^2 (0.6 g at 10 cm from the grip). The load is the
+    /// peak acceleration; the peak angle only tilts gravity by that much, so it is kept small
+    /// (a held trial's shake takes 368 steps, not 520 at 0.2 rad).
     pub shake_amplitude_rad: f64,
     /// Period of one shake oscillation.
     pub shake_period_s: f64,
@@ -83,16 +90,19 @@ pub struct TrialParams {
     pub shake_cycles: u32,
     /// Time the lifted object is held still after the shake.
     pub hold_time_s: f64,
-    /// The object counts as lost once it moved this far relative to the palm.
+    /// The object counts as lost once its centre of mass moved this far relative to the pads.
     pub drop_distance_m: f64,
+    /// The object counts as lost once it turned this far relative to the pads (20 degrees: a
+    /// robot placing it would see it pivoted out of the grasp).
+    pub drop_angle_rad: f64,
     /// A contact deeper than this at the grasp pose with open fingers is an initial
     /// penetration (the sampler should have rejected it).
     pub penetration_tolerance_m: f64,
-    /// Torsional friction of the pads (MuJoCo condim 4, metres; MuJoCo reads it as a contact
-    /// patch's diameter): each contact point resists at most this times its normal force of
-    /// twisting about its normal. With several points per pad (`multi_point_contacts`) the
-    /// patch's own size adds mu r per point: one pad of normal force F resists
-    /// sum_i (F / N) sqrt((mu r_i)^2 + mu_t^2) (docs/decisions/0051-contact-physics.md).
+    /// An extra torsional friction coefficient on every contact point (MuJoCo condim 4,
+    /// metres), on top of the patch. 0 (the default) counts torsion once: a pad touching at N
+    /// points (`multi_point_contacts`) resists twist by Coulomb friction at their lever arms,
+    /// T_pad = mu sum_i f_i r_i (docs/decisions/0059-the-default-jaw-is-a-2f-85.md); before
+    /// 0059 it was 0.01, which counted a second, larger torsion on top.
     pub torsional_friction_m: f64,
     /// MuJoCo's multi-point convex collision (`multiccd`): flat pad-on-face contacts get
     /// several points instead of one, so the object cannot pivot on a single point.
@@ -114,23 +124,57 @@ impl Default for TrialParams {
         Self {
             timestep_s: 0.002,
             pre_grasp_offset_m: 0.03,
-            approach_time_s: 0.04,
-            max_close_time_s: 0.2,
-            finger_force_n: 30.0,
+            approach_time_s: 0.12,
+            max_close_time_s: 0.1,
             lift_height_m: 0.12,
             lift_time_s: 0.4,
-            shake_amplitude_rad: 0.25,
-            shake_period_s: 0.4,
+            shake_amplitude_rad: 0.1,
+            shake_period_s: 0.368,
             shake_cycles: 1,
             hold_time_s: 0.06,
             drop_distance_m: 0.03,
+            drop_angle_rad: 0.35,
             penetration_tolerance_m: 0.003,
-            torsional_friction_m: 0.01,
+            torsional_friction_m: 0.0,
             multi_point_contacts: true,
             impratio: 100.0,
             noslip_iterations: 0,
         }
     }
+}
+
+impl TrialParams {
+    /// Peak acceleration of the minimum-jerk lift, m/s^2: 10 / sqrt(3) h / T^2.
+    pub fn lift_peak_acceleration_m_s2(&self) -> f64 {
+        10.0 / 3f64.sqrt() * self.lift_height_m / (self.lift_time_s * self.lift_time_s)
+    }
+
+    /// Peak angular acceleration of the shake, rad/s^2: 2.736 A w^2 with A the profile's
+    /// amplitude (the peak angle over 1.299), from [`shake_profile`]'s extrema.
+    pub fn shake_peak_angular_acceleration_rad_s2(&self) -> f64 {
+        let w = std::f64::consts::TAU / self.shake_period_s;
+        self.shake_amplitude_rad / SHAKE_PEAK_ANGLE * SHAKE_PEAK_ACCEL * w * w
+    }
+}
+
+/// Peak of sin x - sin(2x) / 2 (at x = 2 pi / 3): 3 sqrt(3) / 4.
+pub const SHAKE_PEAK_ANGLE: f64 = 1.299_038_105_676_658;
+/// Peak of |-sin x + 2 sin 2x|, the profile's second derivative in x (at cos x = (1 - sqrt
+/// 129) / 16).
+pub const SHAKE_PEAK_ACCEL: f64 = 2.735_815_104_064_22;
+
+/// The minimum-jerk blend 10u^3 - 15u^4 + 6u^5 of `u` clamped to [0, 1]: zero velocity and
+/// acceleration at both ends.
+pub fn min_jerk(u: f64) -> f64 {
+    let u = u.clamp(0.0, 1.0);
+    u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+}
+
+/// The shake's angle at `t_s` into one cycle of `period_s` whose peak angle is
+/// `peak_rad`: A (sin wt - sin(2wt) / 2), zero angle, velocity and acceleration at both ends.
+pub fn shake_profile(t_s: f64, period_s: f64, peak_rad: f64) -> f64 {
+    let x = std::f64::consts::TAU * (t_s / period_s).clamp(0.0, 1.0);
+    peak_rad / SHAKE_PEAK_ANGLE * (x.sin() - 0.5 * (2.0 * x).sin())
 }
 
 /// Everything the grasp-label stage reads from the manifest.
@@ -247,13 +291,12 @@ impl LabelParams {
             ("trial.pre_grasp_offset_m", t.pre_grasp_offset_m),
             ("trial.approach_time_s", t.approach_time_s),
             ("trial.max_close_time_s", t.max_close_time_s),
-            ("trial.finger_force_n", t.finger_force_n),
             ("trial.lift_height_m", t.lift_height_m),
             ("trial.lift_time_s", t.lift_time_s),
             ("trial.shake_period_s", t.shake_period_s),
             ("trial.drop_distance_m", t.drop_distance_m),
             ("trial.penetration_tolerance_m", t.penetration_tolerance_m),
-            ("trial.torsional_friction_m", t.torsional_friction_m),
+            ("trial.drop_angle_rad", t.drop_angle_rad),
             ("trial.impratio", t.impratio),
         ] {
             check(field, pos(value), value)?;
@@ -262,6 +305,11 @@ impl LabelParams {
             "trial.shake_amplitude_rad",
             t.shake_amplitude_rad.is_finite() && (0.0..=1.5).contains(&t.shake_amplitude_rad),
             t.shake_amplitude_rad,
+        )?;
+        check(
+            "trial.torsional_friction_m",
+            t.torsional_friction_m.is_finite() && (0.0..=0.05).contains(&t.torsional_friction_m),
+            t.torsional_friction_m,
         )?;
         check(
             "trial.noslip_iterations",

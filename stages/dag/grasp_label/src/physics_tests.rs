@@ -4,20 +4,21 @@
 //! grasp and pad penetration under the grip force. Decision record:
 //! docs/decisions/0051-contact-physics.md.
 //!
-//! Formulas (F = one pad's normal force, mu = sliding friction, mu_t = torsional friction in
-//! metres, g = 9.81 m/s^2):
-//! - Lift: the palm follows h s(t / T) with the smoothstep s(u) = 3u^2 - 2u^3, so its
-//!   acceleration is h (6 - 12 u) / T^2, largest at the start: a_max = 6 h / T^2.
+//! Formulas (F = one pad's normal force, the gripper's set grip force at any width; mu =
+//! sliding friction; g = 9.81 m/s^2):
+//! - Lift: the palm follows h s(t / T) with the minimum-jerk s(u) = 10u^3 - 15u^4 + 6u^5, so
+//!   its acceleration h (60u - 180u^2 + 120u^3) / T^2 peaks at u = 1/2 -+ sqrt(3)/6:
+//!   a_max = 10 / sqrt(3) h / T^2.
 //! - Coulomb: two pads hold a box of mass m through the lift iff 2 mu F >= m (g + a_max).
-//! - Grip force: the finger servo pushes kp (target - q) clamped to `finger_force_n`; closed on
-//!   an object of width w its error is w / 2, so F = min(finger_force_n, kp w / 2).
-//! - Torque: MuJoCo's elliptic cone for a condim-4 contact is
-//!   f_n^2 >= (f_t1^2 + f_t2^2) / mu^2 + tau^2 / mu_t^2, so a single contact resists at most
-//!   mu_t f_n of torque about its normal. A pad touching at N points (multiccd) at distances
-//!   r_i from the patch centre, each carrying F / N, also resists twisting with the tangential
-//!   force mu f_n at lever r_i; the best split of each point's cone between the two gives
-//!   T_pad = sum_i (F / N) sqrt((mu r_i)^2 + mu_t^2). The slab holds iff
+//! - Grip force: the jaw's velocity servo is clamped at F; once the pads stop on the object
+//!   it pushes at the clamp, so each pad squeezes F whatever the width.
+//! - Torque: with condim 3 (no torsional coefficient), a pad touching at N points (multiccd)
+//!   at distances r_i from the patch centre, each carrying F / N, resists twisting only by the
+//!   tangential force mu f_n at lever r_i: T_pad = sum_i (F / N) mu r_i. The slab holds iff
 //!   T_left + T_right >= m g d, d = horizontal distance from its centre of mass to the patch.
+//! - Shake: the hand turns A (sin wt - sin(2wt) / 2) about each axis, w = 2 pi / T: angular
+//!   velocity and acceleration are zero at both ends of a cycle and the acceleration peaks at
+//!   2.736 A w^2 (`TrialParams::shake_peak_angular_acceleration_rad_s2`).
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -26,7 +27,6 @@ use langshape_geometry::gripper::GripperConfig;
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use crate::probe::HoldRecord;
-use crate::scene::FINGER_KP_N_M;
 use crate::{LabelParams, TrialParams, TrialScene, decompose};
 
 pub(crate) const G_M_S2: f64 = 9.81;
@@ -123,15 +123,14 @@ pub(crate) fn protocol(trial: &TrialParams, hold_s: f64, lift: bool) -> TrialPar
     }
 }
 
-/// Peak acceleration of the smoothstep lift, 6 h / T^2.
+/// Peak acceleration of the minimum-jerk lift, 10 / sqrt(3) h / T^2.
 pub(crate) fn lift_peak_acceleration_m_s2(t: &TrialParams) -> f64 {
-    6.0 * t.lift_height_m / (t.lift_time_s * t.lift_time_s)
+    t.lift_peak_acceleration_m_s2()
 }
 
-/// One pad's normal force on an object `width_m` wide: the servo saturates only when half the
-/// width times kp exceeds the force limit.
-pub(crate) fn grip_force_n(t: &TrialParams, width_m: f64) -> f64 {
-    t.finger_force_n.min(FINGER_KP_N_M * 0.5 * width_m)
+/// One pad's normal force: the default jaw's set grip force, at any width.
+pub(crate) fn grip_force_n() -> f64 {
+    GripperConfig::default().grip_force_n
 }
 
 /// The largest mass in `[lo, hi]` for which `held` is true, by bisection; `Err` with the
@@ -158,7 +157,7 @@ fn threshold_kg(lo: f64, hi: f64, held: impl Fn(f64) -> bool) -> Result<f64, Str
 /// The Coulomb case at friction `mu`: (analytic, simulated) threshold masses, kg.
 pub(crate) fn coulomb_thresholds_kg(trial: &TrialParams, mu: f64) -> (f64, Result<f64, String>) {
     let t = protocol(trial, 0.5, true);
-    let force_n = grip_force_n(&t, 2.0 * CUBE_HALF_M[0]);
+    let force_n = grip_force_n();
     let analytic = 2.0 * mu * force_n / (G_M_S2 + lift_peak_acceleration_m_s2(&t));
     let held = |m: f64| hold(CUBE_HALF_M, m, mu, &t, &cube_grasp()).slip_m < SLIP_TOLERANCE_M;
     (analytic, threshold_kg(0.5 * analytic, 1.5 * analytic, held))
@@ -210,7 +209,7 @@ pub(crate) fn torque_case(trial: &TrialParams) -> TorqueCase {
     let mu = LabelParams::default().friction;
     // The patch: where the pads touch once closed (the collision geometry, not an outcome).
     let probe = hold(SLAB_HALF_M, 0.05, mu, &t, &slab_grasp());
-    let force_n = grip_force_n(&t, 2.0 * SLAB_HALF_M[2]);
+    let force_n = grip_force_n();
     let closing = Vector3::z();
     let capacity_nm: f64 = probe
         .contacts
@@ -252,8 +251,7 @@ pub(crate) fn torque_case(trial: &TrialParams) -> TorqueCase {
 pub(crate) fn creep_cases_m(trial: &TrialParams) -> Vec<(String, HoldRecord)> {
     let mu = LabelParams::default().friction;
     let t = protocol(trial, 2.0, true);
-    let limit_kg = 2.0 * mu * grip_force_n(&t, 2.0 * CUBE_HALF_M[0])
-        / (G_M_S2 + lift_peak_acceleration_m_s2(&t));
+    let limit_kg = 2.0 * mu * grip_force_n() / (G_M_S2 + lift_peak_acceleration_m_s2(&t));
     let mut out = Vec::new();
     for m in [0.1, 0.5 * limit_kg, 0.9 * limit_kg] {
         let rec = hold(CUBE_HALF_M, m, mu, &t, &cube_grasp());
@@ -270,32 +268,79 @@ pub(crate) fn creep_cases_m(trial: &TrialParams) -> Vec<(String, HoldRecord)> {
 }
 
 #[test]
-fn lift_profile_peak_acceleration_is_6h_over_t_squared() {
-    // The trial's own smoothstep, differentiated twice at the start of the lift.
+fn lift_profile_peak_acceleration_is_10_over_sqrt3_h_over_t_squared() {
+    // The trial's own minimum-jerk blend, differentiated twice numerically.
     let t = TrialParams::default();
     let du = 1e-4;
-    let s = crate::trial::smoothstep;
-    let accel =
-        t.lift_height_m * (s(2.0 * du) - 2.0 * s(du) + s(0.0)) / (du * t.lift_time_s).powi(2);
+    let s = crate::params::min_jerk;
+    let accel = |u: f64| {
+        t.lift_height_m * (s(u + du) - 2.0 * s(u) + s(u - du)) / (du * t.lift_time_s).powi(2)
+    };
     let a_max = lift_peak_acceleration_m_s2(&t);
-    assert!((accel - a_max).abs() < 1e-3 * a_max, "{accel} vs {a_max}");
-    // Nowhere later is it larger (the smoothstep's acceleration falls linearly).
-    for k in 1..100 {
-        let u = k as f64 / 100.0;
-        let a =
-            t.lift_height_m * (s(u + du) - 2.0 * s(u) + s(u - du)) / (du * t.lift_time_s).powi(2);
-        assert!(a.abs() <= a_max * (1.0 + 1e-3), "{u}: {a}");
+    let peak = (1..1000)
+        .map(|k| accel(k as f64 / 1000.0).abs())
+        .fold(0.0, f64::max);
+    assert!((peak - a_max).abs() < 2e-3 * a_max, "{peak} vs {a_max}");
+    // It starts and ends at rest with no acceleration step.
+    for u in [du, 1.0 - du] {
+        assert!(accel(u).abs() < 1e-2 * a_max, "{u}: {}", accel(u));
     }
     assert!(
-        (a_max - 4.5).abs() < 1e-9,
-        "the documented 4.5 m/s^2: {a_max}"
+        (a_max - 4.330).abs() < 1e-3,
+        "the documented 4.33 m/s^2: {a_max}"
     );
+}
+
+#[test]
+fn the_squeeze_is_the_set_grip_force_at_any_width() {
+    // Boxes 2, 5, 20, 50 and 80 mm wide across the jaw, closed on top-down by the trial
+    // itself: the hold's mean normal force per pad is the set force within 5%.
+    let t = TrialParams::default();
+    let f = grip_force_n();
+    for width_mm in [2.0, 5.0, 20.0, 50.0, 80.0] {
+        let w = width_mm * 1e-3;
+        let half = [0.5 * w, 0.025, 0.025];
+        let scene = block_scene(half, 0.1, 0.6, &t);
+        let mut data = scene.make_data().unwrap();
+        let out = scene.run_trial(&mut data, &cube_grasp(), w + 0.02);
+        let grip = out
+            .grip_force_n
+            .unwrap_or_else(|| panic!("{width_mm} mm: {out:?}"));
+        eprintln!("{width_mm} mm: grip {grip:.2} N against {f:.2} N, {out:?}");
+        assert!(out.success, "{width_mm} mm: {out:?}");
+        assert!(
+            (grip / f - 1.0).abs() < 0.05,
+            "{width_mm} mm: {grip} N vs {f} N"
+        );
+    }
+}
+
+#[test]
+fn a_centred_cube_moves_less_than_1_mm_sideways_while_the_jaw_closes() {
+    // The coupled jaw closes both pads at once: the cube is met from both sides together.
+    let t = TrialParams::default();
+    let scene = block_scene(CUBE_HALF_M, 0.1, 0.6, &t);
+    let mut data = scene.make_data().unwrap();
+    let closing = cube_grasp().rotation * Vector3::y();
+    let (mut worst, mut closed) = (0.0f64, false);
+    let start = Vector3::zeros();
+    let out = scene.run_trial_watching(&mut data, &cube_grasp(), 0.07, &mut |run| {
+        if closed {
+            return;
+        }
+        let p = Vector3::from(run.data.xpos()[scene.ids.object_body]);
+        worst = worst.max((p - start).dot(&closing).abs());
+        // The close is over once the pads squeeze at the grip force.
+        closed = run.scene.jaw_at_force(run.data);
+    });
+    assert!(out.success, "{out:?}");
+    eprintln!("sideways while closing: {:.3} mm", worst * 1e3);
+    assert!(worst < 0.001, "{worst} m");
 }
 
 #[test]
 fn coulomb_limit_of_a_lifted_box_is_2_mu_f_over_g_plus_a_max() {
     let t = TrialParams::default();
-    // The 5 cm cube is wider than 2 x finger_force_n / kp (3 cm): the servo saturates.
     let rec = hold(
         CUBE_HALF_M,
         0.5,
@@ -303,11 +348,9 @@ fn coulomb_limit_of_a_lifted_box_is_2_mu_f_over_g_plus_a_max() {
         &protocol(&t, 0.2, true),
         &cube_grasp(),
     );
-    for f in rec.pad_normal_n {
-        assert!(
-            (f - t.finger_force_n).abs() < 0.02 * t.finger_force_n,
-            "{rec:?}"
-        );
+    let f = grip_force_n();
+    for n in rec.pad_normal_n {
+        assert!((n - f).abs() < 0.02 * f, "{rec:?}");
     }
     for mu in [0.3, 0.6, 1.0] {
         let (analytic, simulated) = coulomb_thresholds_kg(&t, mu);
@@ -321,15 +364,13 @@ fn coulomb_limit_of_a_lifted_box_is_2_mu_f_over_g_plus_a_max() {
 }
 
 #[test]
-fn torque_limit_of_a_slab_gripped_off_centre_is_the_pads_torsional_capacity() {
+fn torque_limit_of_a_slab_gripped_off_centre_is_the_patch_coulomb_torque() {
     let t = TrialParams::default();
     let c = torque_case(&t);
     eprintln!("{c:?}");
     // Multi-point contacts: each pad touches the face at several points (the patch corners).
     assert!(c.points.iter().all(|&n| n >= 3), "{c:?}");
-    // The 2 cm slab is thinner than 3 cm: the grip is kp w / 2 = 20 N, not the force limit.
-    let f = grip_force_n(&t, 2.0 * SLAB_HALF_M[2]);
-    assert!(f < t.finger_force_n);
+    let f = grip_force_n();
     for n in c.normal_n {
         assert!((n - f).abs() < 0.03 * f, "{c:?}");
     }
@@ -340,6 +381,52 @@ fn torque_limit_of_a_slab_gripped_off_centre_is_the_pads_torsional_capacity() {
         "simulated {simulated} kg, analytic {} kg",
         c.analytic_kg
     );
+    // Either side of the predicted limit: held at 0.9 of it, turned out of the grip at 1.1.
+    let still = protocol(&t, 1.0, false);
+    let mu = LabelParams::default().friction;
+    let turned = |m: f64| hold(SLAB_HALF_M, m, mu, &still, &slab_grasp()).rotation_rad;
+    let (below, above) = (turned(0.9 * c.analytic_kg), turned(1.1 * c.analytic_kg));
+    eprintln!("0.9 x limit: {below:.4} rad, 1.1 x limit: {above:.4} rad");
+    assert!(below < PIVOT_TOLERANCE_RAD, "{below}");
+    assert!(above > PIVOT_TOLERANCE_RAD, "{above}");
+}
+
+#[test]
+fn the_shake_peaks_at_its_documented_angular_acceleration_without_a_velocity_step() {
+    // The palm's angular velocity through the trial of a held cube, differentiated per step.
+    let t = TrialParams::default();
+    let scene = block_scene(CUBE_HALF_M, 0.1, 0.6, &t);
+    let mut data = scene.make_data().unwrap();
+    let dt = t.timestep_s;
+    let palm = scene.ids.palm_body;
+    let mut omegas: Vec<Vector3<f64>> = Vec::new();
+    let out = scene.run_trial_watching(&mut data, &cube_grasp(), 0.07, &mut |run| {
+        let v = run.data.cvel()[palm];
+        omegas.push(Vector3::new(v[0], v[1], v[2]));
+    });
+    assert!(out.success, "{out:?}");
+    let alpha: Vec<f64> = omegas
+        .windows(2)
+        .map(|w| (w[1] - w[0]).norm() / dt)
+        .collect();
+    let peak = alpha.iter().copied().fold(0.0, f64::max);
+    let documented = t.shake_peak_angular_acceleration_rad_s2();
+    let top = omegas.iter().map(|w| w.norm()).fold(0.0, f64::max);
+    eprintln!(
+        "peak angular acceleration {peak:.1} rad/s^2 (documented {documented:.1}), peak angular velocity {top:.2} rad/s"
+    );
+    assert!(
+        (peak / documented - 1.0).abs() < BAND,
+        "{peak} vs {documented}"
+    );
+    // No step: the largest change of angular velocity in one step is the peak acceleration's.
+    assert!(
+        peak * dt < 0.05 * top,
+        "a velocity step: {peak} rad/s^2 against {top} rad/s"
+    );
+    // At rest again at the hold.
+    let last = omegas.last().map_or(0.0, |w| w.norm());
+    assert!(last < 0.02 * top, "{last}");
 }
 
 #[test]
@@ -358,7 +445,7 @@ fn held_grasps_creep_less_than_1_mm_in_a_2_s_hold() {
 fn pads_sink_less_than_1_mm_under_the_grip_force() {
     let t = protocol(&TrialParams::default(), 0.5, true);
     let mu = LabelParams::default().friction;
-    let limit_kg = 2.0 * mu * t.finger_force_n / (G_M_S2 + lift_peak_acceleration_m_s2(&t));
+    let limit_kg = 2.0 * mu * grip_force_n() / (G_M_S2 + lift_peak_acceleration_m_s2(&t));
     let cases = [
         ("cube 0.1 kg", hold(CUBE_HALF_M, 0.1, mu, &t, &cube_grasp())),
         (

@@ -1,13 +1,14 @@
 //! Contact probes for the physics tests (`physics_tests`): the trial's own setup, approach,
-//! close and smoothstep lift, then a still hold in place of the shake, recording what closed-form
+//! close and minimum-jerk lift, then a still hold in place of the shake, recording what closed-form
 //! contact mechanics predicts (slip, pivoting, penetration, pad normal forces). Not on the
 //! label path: [`TrialScene::run_trial`] never calls it.
 
 use langshape_geometry::Pose;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
 
+use crate::params::min_jerk;
 use crate::scene::TrialScene;
-use crate::trial::{FailureReason, FingerContacts, Run, TrialOutcome, smoothstep};
+use crate::trial::{FailureReason, FingerContacts, Run, TrialOutcome};
 use mujoco_rs::prelude::MjData;
 use mujoco_rs::wrappers::mj_model::traits::ModelType;
 
@@ -40,7 +41,7 @@ pub(crate) struct HoldRecord {
 
 impl TrialScene {
     /// Runs the trial's setup, approach and close on `object_from_grasp` opened to
-    /// `open_width_m`, then the trial's smoothstep lift (`lift_height_m` in `lift_time_s`)
+    /// `open_width_m`, then the trial's minimum-jerk lift (`lift_height_m` in `lift_time_s`)
     /// and a still hold of `hold_time_s`, without the shake. Never stops for slip: the tests
     /// judge the record against their formulas.
     pub(crate) fn run_close_lift_hold<M: ModelType>(
@@ -101,13 +102,7 @@ impl<M: ModelType> Run<'_, '_, M> {
 
     /// Sum of the contact normal forces of each finger on the object, newtons.
     fn pad_normal_n(&self) -> [f64; 2] {
-        let mut sum = [0.0; 2];
-        for (i, c) in self.data.contact().iter().enumerate() {
-            if let Some(Some(k)) = self.scene.object_contact_finger(c.geom1, c.geom2) {
-                sum[k] += self.data.contact_force(i)[0];
-            }
-        }
-        sum
+        self.scene.pad_normal_n(self.data)
     }
 
     /// The object's pose in the palm frame.
@@ -117,7 +112,7 @@ impl<M: ModelType> Run<'_, '_, M> {
             * s.body_pose(self.data, s.ids.object_body)
     }
 
-    /// Lets go of the support, lifts along the trial's smoothstep and holds still, recording
+    /// Lets go of the support, lifts along the trial's minimum-jerk profile and holds still, recording
     /// slip, creep, rotation and penetration every step.
     fn lift_and_hold(
         &mut self,
@@ -139,7 +134,7 @@ impl<M: ModelType> Run<'_, '_, M> {
         let origin = |p: &Pose| Point3::from(p.translation.vector);
         for i in 1..=n_lift + n_hold {
             let target = if i <= n_lift {
-                object_from_grasp.lerp_slerp(&lifted, smoothstep(i as f64 / n_lift as f64))
+                object_from_grasp.lerp_slerp(&lifted, min_jerk(i as f64 / n_lift as f64))
             } else {
                 lifted
             };

@@ -188,7 +188,9 @@ impl TrialScene {
             .take()
             .ok_or_else(|| LabelError::Data("robust worker lost its model copy".into()))?;
         for (dst, src) in m.geom_friction_mut().iter_mut().zip(&w.friction) {
-            *dst = [src[0] * p.friction_scale, src[1], src[2]];
+            // Torsion scales with the friction: the patch's lever-arm torsion does through the
+            // sliding coefficient, and an extra torsional coefficient (condim 4) with it.
+            *dst = [src[0] * p.friction_scale, src[1] * p.friction_scale, src[2]];
         }
         m.body_mass_mut()[body] = w.mass_kg * p.mass_scale;
         m.body_inertia_mut()[body] = w.inertia.map(|i| i * p.mass_scale);

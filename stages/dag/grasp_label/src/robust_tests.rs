@@ -11,7 +11,7 @@ use crate::{Perturbation, RobustParams, TrialParams};
 
 /// The analytic Coulomb limit of the 5 cm cube in the trial's lift at friction `mu`, kg.
 fn coulomb_limit_kg(t: &TrialParams, mu: f64) -> f64 {
-    let force_n = grip_force_n(t, 2.0 * CUBE_HALF_M[0]);
+    let force_n = grip_force_n();
     2.0 * mu * force_n / (G_M_S2 + lift_peak_acceleration_m_s2(t))
 }
 

@@ -30,15 +30,30 @@ const USER_PREFIX: &str = "user_";
 /// fingers may meet when they close on nothing).
 const GRIPPER_CONTYPE: u32 = 1;
 const OBJECT_CONTYPE: u32 = 2;
-/// Mass of the palm and of each finger; gravity-compensated, so they only set inertia.
+/// Mass of the palm; gravity-compensated, so it only sets inertia.
 const PALM_MASS_KG: f64 = 0.5;
-const FINGER_MASS_KG: f64 = 0.05;
-/// Finger servo gain (N/m): the force limit is reached F / kp = 1.5 cm before the target
-/// (fully closed), so the grip squeezes at the limit on objects wider than 3 cm; a thinner one
-/// gets only kp w / 2 per pad (`physics_tests::grip_force_n`). Damping keeps the closing speed
-/// under F / kv.
-pub(crate) const FINGER_KP_N_M: f64 = 2000.0;
-const FINGER_KV_N_S_M: f64 = 20.0;
+/// Lightest finger (gravity-compensated: it only sets the linkage's inertia).
+const MIN_FINGER_MASS_KG: f64 = 0.05;
+/// The jaw is the 2F-85's controller: one position servo on the gap tendon (the sum of the two
+/// coupled finger joints) whose target closes at the closing speed, its force clamped at the
+/// grip force F. A pad stopped by the object falls behind the target by more than
+/// [`JAW_SATURATION_M`] within F / (kp v) (30 ms at the defaults), and from then on the servo
+/// pushes each pad with exactly F, at any width (MuJoCo clamps to `forcerange`).
+pub(crate) const JAW_SATURATION_M: f64 = 0.003;
+
+/// The jaw servo's gain, N/m: the force saturates [`JAW_SATURATION_M`] behind the target.
+pub(crate) fn jaw_kp_n_m(gripper: &GripperConfig) -> f64 {
+    gripper.grip_force_n / JAW_SATURATION_M
+}
+
+/// Each finger's mass: the linkage's inertia, at least [`MIN_FINGER_MASS_KG`], and heavy
+/// enough that the servo's explicit stiffness stays stable at the trial's time step
+/// (kp dt^2 / m_gap <= 1 with m_gap = m / 2 the gap tendon's inertia).
+fn finger_mass_kg(gripper: &GripperConfig, params: &LabelParams) -> f64 {
+    let dt = params.trial.timestep_s;
+    (2.0 * jaw_kp_n_m(gripper) * dt * dt).max(MIN_FINGER_MASS_KG)
+}
+
 /// Smallest object mass: a near-zero-volume (open, sheet-like) mesh would otherwise be
 /// weightless and every grasp would trivially hold it.
 pub const MIN_OBJECT_MASS_KG: f64 = 0.005;
@@ -46,11 +61,14 @@ pub const MIN_OBJECT_MASS_KG: f64 = 0.005;
 /// How the hand closes.
 #[derive(Debug, Clone)]
 pub(crate) enum Hand {
-    /// The default jaw: two slide joints with one position actuator each; the open control
-    /// follows each grasp's sampled opening.
+    /// The default jaw: two slide joints coupled to mirror each other, closed by one position
+    /// servo on their sum (the gap) whose target moves at the closing speed and whose force is
+    /// clamped at the grip force; the fingers are placed at each grasp's sampled opening.
     Jaw {
         finger_qpos: [usize; 2],
-        finger_act: [usize; 2],
+        act: usize,
+        grip_force_n: f64,
+        closing_speed_m_s: f64,
     },
     /// A user MJCF gripper: one closing actuator between two fixed controls.
     User {
@@ -231,11 +249,17 @@ fn scene_xml_with(
     write_object_body(&mut x, d, params, mass_kg);
     x.push_str("</body>\n</worldbody>\n");
     // Weld the palm to the target at the identity relative pose (both start at the origin).
-    x.push_str(
-        "<equality><weld body1=\"target\" body2=\"palm\" solref=\"0.01 1\"/></equality>\n<actuator>\n",
-    );
+    x.push_str("<equality><weld body1=\"target\" body2=\"palm\" solref=\"0.01 1\"/>\n");
     if user.is_none() {
-        write_jaw_actuators(&mut x, gripper, params);
+        // One coupled linkage: the right finger mirrors the left (q_right = q_left).
+        x.push_str(
+            "<joint joint1=\"right\" joint2=\"left\" solref=\"0.004 1\"/>\n</equality>\n\
+             <tendon><fixed name=\"gap\"><joint joint=\"left\" coef=\"1\"/>\
+             <joint joint=\"right\" coef=\"1\"/></fixed></tendon>\n<actuator>\n",
+        );
+        write_jaw_actuator(&mut x, gripper, params);
+    } else {
+        x.push_str("</equality>\n<actuator>\n");
     }
     x.push_str("</actuator>\n</mujoco>\n");
     Ok((x, mass_kg))
@@ -338,19 +362,27 @@ fn geom_box(
     at_origin: bool,
     mass: f64,
 ) {
-    let mu = params.friction;
-    let tor = params.trial.torsional_friction_m;
     let p = if at_origin { [0.0; 3] } else { box_pos(b) };
     put(
         x,
         format_args!(
             "<geom name=\"{name}\" type=\"box\" size=\"{}\" pos=\"{}\" mass=\"{mass}\" \
-             contype=\"{GRIPPER_CONTYPE}\" conaffinity=\"{OBJECT_CONTYPE}\" condim=\"4\" \
-             friction=\"{mu} {tor} 0.0001\"/>\n",
+             contype=\"{GRIPPER_CONTYPE}\" conaffinity=\"{OBJECT_CONTYPE}\" {}/>\n",
             fmt_v(b.half_extents_m),
-            fmt_v(p)
+            fmt_v(p),
+            contact_attrs(params)
         ),
     );
+}
+
+/// Every geom's contact dimension and friction: sliding friction with the torsion of the
+/// contact points' lever arms alone (condim 3), or with an extra torsional coefficient
+/// (condim 4) when `trial.torsional_friction_m` asks for one.
+fn contact_attrs(params: &LabelParams) -> String {
+    let mu = params.friction;
+    let tor = params.trial.torsional_friction_m;
+    let condim = if tor > 0.0 { 4 } else { 3 };
+    format!("condim=\"{condim}\" friction=\"{mu} {tor} 0.0001\"")
 }
 
 /// The free, gravity-compensated palm body with the default jaw (palm box and two slide
@@ -393,11 +425,13 @@ fn write_palm(
                 x,
                 format_args!(
                     "<body name=\"finger_{name}\" pos=\"{}\" gravcomp=\"1\">\n\
-                     <joint name=\"{name}\" type=\"slide\" axis=\"{axis}\" range=\"0 {travel}\" damping=\"1\"/>\n",
+                     <joint name=\"{name}\" type=\"slide\" axis=\"{axis}\" range=\"0 {travel}\" \
+                     damping=\"0.5\"/>\n",
                     fmt_v(box_pos(b))
                 ),
             );
-            geom_box(x, params, &format!("pad_{name}"), b, true, FINGER_MASS_KG);
+            let mass = finger_mass_kg(gripper, params);
+            geom_box(x, params, &format!("pad_{name}"), b, true, mass);
             x.push_str("</body>\n");
         }
     }
@@ -406,17 +440,15 @@ fn write_palm(
 
 /// The table plane; it collides with the object and the gripper alike (it is in both groups).
 fn write_table(x: &mut String, params: &LabelParams, tp: &TablePlane) {
-    let mu = params.friction;
-    let tor = params.trial.torsional_friction_m;
     put(
         x,
         format_args!(
             "<geom name=\"table\" type=\"plane\" size=\"0 0 1\" pos=\"{}\" zaxis=\"{}\" \
-             contype=\"{OBJECT_CONTYPE}\" conaffinity=\"{}\" condim=\"4\" \
-             friction=\"{mu} {tor} 0.0001\"/>\n",
+             contype=\"{OBJECT_CONTYPE}\" conaffinity=\"{}\" {}/>\n",
             fmt_v(tp.point_m),
             fmt_v(tp.up),
-            GRIPPER_CONTYPE | OBJECT_CONTYPE
+            GRIPPER_CONTYPE | OBJECT_CONTYPE,
+            contact_attrs(params)
         ),
     );
 }
@@ -424,8 +456,7 @@ fn write_table(x: &mut String, params: &LabelParams, tp: &TablePlane) {
 /// The free object body: its inertial (see [`object_inertial`]) and one mesh geom per piece,
 /// which collide with the gripper only. Leaves the body open.
 fn write_object_body(x: &mut String, d: &Decomposition, params: &LabelParams, mass_kg: f64) {
-    let mu = params.friction;
-    let tor = params.trial.torsional_friction_m;
+    let contact = contact_attrs(params);
     let (com, quat, inertia) = object_inertial(d, mass_kg);
     put(
         x,
@@ -447,25 +478,33 @@ fn write_object_body(x: &mut String, d: &Decomposition, params: &LabelParams, ma
             x,
             format_args!(
                 "<geom name=\"piece{k}\" type=\"mesh\" mesh=\"piece{k}\" contype=\"{OBJECT_CONTYPE}\" \
-                 conaffinity=\"{GRIPPER_CONTYPE}\" condim=\"4\" friction=\"{mu} {tor} 0.0001\"/>\n"
+                 conaffinity=\"{GRIPPER_CONTYPE}\" {contact}/>\n"
             ),
         );
     }
 }
 
-/// The default jaw's two finger position servos, force-limited to `finger_force_n`.
-fn write_jaw_actuators(x: &mut String, gripper: &GripperConfig, params: &LabelParams) {
-    let travel = 0.5 * gripper.max_opening_m;
-    for name in ["left", "right"] {
-        put(
-            x,
-            format_args!(
-                "<position name=\"{name}\" joint=\"{name}\" kp=\"{FINGER_KP_N_M}\" kv=\"{FINGER_KV_N_S_M}\" \
-                 ctrlrange=\"0 {travel}\" forcerange=\"-{f} {f}\"/>\n",
-                f = params.trial.finger_force_n
-            ),
-        );
-    }
+/// The default jaw's closing servo on the gap tendon (the sum of the two finger joints, so its
+/// tension pushes each pad with that force): critically damped for the gap's inertia, its
+/// force clamped at the grip force, its control the gap tendon's target length.
+fn write_jaw_actuator(x: &mut String, gripper: &GripperConfig, params: &LabelParams) {
+    let f = gripper.grip_force_n;
+    let kp = jaw_kp_n_m(gripper);
+    let kv = 2.0 * (kp * 0.5 * finger_mass_kg(gripper, params)).sqrt();
+    let top = jaw_target_cap_m(gripper);
+    put(
+        x,
+        format_args!(
+            "<position name=\"jaw\" tendon=\"gap\" kp=\"{kp}\" kv=\"{kv}\" ctrlrange=\"0 {top}\" \
+             forcerange=\"-{f} {f}\"/>\n"
+        ),
+    );
+}
+
+/// The servo's target once closed: the gap tendon at full closure (the max opening) and twice
+/// the saturation distance beyond, so a jaw that closed on nothing still pushes at F.
+pub(crate) fn jaw_target_cap_m(gripper: &GripperConfig) -> f64 {
+    gripper.max_opening_m + 2.0 * JAW_SATURATION_M
 }
 
 fn model_geom(model: &MjModel, name: &str) -> Option<usize> {
@@ -588,7 +627,9 @@ impl TrialScene {
             object_geoms,
             hand: Hand::Jaw {
                 finger_qpos: [qadr(joint("left")?), qadr(joint("right")?)],
-                finger_act: [act("left")?, act("right")?],
+                act: act("jaw")?,
+                grip_force_n: gripper.grip_force_n,
+                closing_speed_m_s: gripper.closing_speed_m_s,
             },
         };
         let table_geom = table.and_then(|_| model_geom(&model, "table"));

@@ -1,5 +1,7 @@
-//! One grasp trial: open gripper at a pre-grasp offset, approach, close to the force limit,
-//! lift, shake about two axes, hold. Stops as soon as the outcome is certain. Deterministic:
+//! One grasp trial: open gripper at a pre-grasp offset, approach, close until the pads squeeze
+//! at the grip force, lift, shake about two axes, hold, every move jerk-limited; held means
+//! the object's centre of mass and orientation stay with the pads. Stops as soon as the
+//! outcome is certain. Deterministic:
 //! the state is reset before every trial, so results do not depend on which worker's `MjData`
 //! runs it or in what order.
 
@@ -7,94 +9,27 @@ use langshape_geometry::Pose;
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::traits::ModelType;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use serde::{Deserialize, Serialize};
 
+use crate::params::{min_jerk, shake_profile};
 use crate::scene::{Hand, TrialScene};
 
-/// Why a grasp failed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FailureReason {
-    /// The fingers closed without both touching the object.
-    Missed,
-    /// During the lift, the object slid too far in the grip or lost both fingers.
-    SlippedDuringLift,
-    /// During the shake or the hold, the object slid too far or lost both fingers (or it was
-    /// not held by both and lifted enough at the end).
-    LostDuringShake,
-    /// A gripper box already overlaps the object at the grasp pose with open fingers.
-    InitialPenetration,
-    /// Non-finite state, a solver warning or an exploding velocity.
-    Instability,
-}
-
-impl FailureReason {
-    /// The reason's snake_case name, as serialised.
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Self::Missed => "missed",
-            Self::SlippedDuringLift => "slipped_during_lift",
-            Self::LostDuringShake => "lost_during_shake",
-            Self::InitialPenetration => "initial_penetration",
-            Self::Instability => "instability",
-        }
-    }
-}
-
-/// What the trial measured; the label follows from it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrialOutcome {
-    /// Whether the object was lifted and held to the end.
-    pub success: bool,
-    /// Why not, for a failed trial.
-    pub failure: Option<FailureReason>,
-    /// Object height gained (along the scene's up, +y without a table) at the end of the trial.
-    pub lift_m: f64,
-    /// Largest displacement of the object relative to the palm after closing.
-    pub slip_m: f64,
-    /// Fingers (0, 1 or 2) touching the object at the end.
-    pub finger_contacts: u8,
-    /// Distance between the finger pads when the fingers stopped closing.
-    pub closing_width_m: f64,
-    /// Simulated time at which the object was lost (failures after closing only).
-    pub drop_time_s: Option<f64>,
-    /// Simulated time when the trial ended.
-    pub sim_time_s: f64,
-    /// Simulation steps taken.
-    pub steps: u32,
-}
-
-impl TrialOutcome {
-    /// The outcome before any phase ran: no success, no failure yet, the fingers open at
-    /// `closing_width_m`.
-    pub(crate) fn not_started(closing_width_m: f64) -> Self {
-        Self {
-            success: false,
-            failure: None,
-            lift_m: 0.0,
-            slip_m: 0.0,
-            finger_contacts: 0,
-            closing_width_m,
-            drop_time_s: None,
-            sim_time_s: 0.0,
-            steps: 0,
-        }
-    }
-}
-
-/// Contact points of each finger with the object (left = -y finger, right = +y), metres in
-/// the object's body frame, which is the mesh frame the scene was built in (the object body
-/// starts at the origin unrotated; points are mapped back through its current pose).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct FingerContacts {
-    /// The left finger's contact points, then the right finger's.
-    pub points_m: [Vec<[f64; 3]>; 2],
-}
+pub use crate::outcome::{FailureReason, FingerContacts, TrialOutcome};
 
 /// Finger speed below which the fingers count as settled on the object.
 const SETTLED_SPEED_M_S: f64 = 0.005;
-/// Closing lasts at least this long before it may count as settled.
+/// A user gripper's close lasts at least this long before it may count as settled.
 const MIN_CLOSE_TIME_S: f64 = 0.03;
+/// The default jaw's close ends once both pads have touched the object with the servo at
+/// this share of the grip force for [`FORCE_STEPS`] steps in a row.
+const FORCE_SHARE: f64 = 0.95;
+/// Consecutive steps at the grip force that end the default jaw's close (10 ms).
+const FORCE_STEPS: u32 = 5;
+/// The default jaw's pads closer than this without a contact have closed on nothing.
+const EMPTY_GAP_M: f64 = 0.001;
+/// "Missed" is judged over the close's last this many steps: a grasp is missed unless both
+/// fingers touched the object in at least half of them (a single step's contact list flickers
+/// on a curved surface).
+const MISSED_WINDOW: usize = 10;
 /// Consecutive steps without a finger contact after which the object counts as lost.
 const LOST_CONTACT_STEPS: u32 = 15;
 /// Faster than this, the simulation has blown up.
@@ -106,11 +41,6 @@ const MAX_SPEED_M_S: f64 = 20.0;
 const USER_CLOSE_RAMP_S: f64 = 0.1;
 /// The object must keep this share of the commanded lift to count as lifted.
 const LIFTED_SHARE: f64 = 0.5;
-
-pub(crate) fn smoothstep(s: f64) -> f64 {
-    let s = s.clamp(0.0, 1.0);
-    s * s * (3.0 - 2.0 * s)
-}
 
 fn mj_quat(q: &UnitQuaternion<f64>) -> [f64; 4] {
     [q.w, q.i, q.j, q.k]
@@ -179,29 +109,27 @@ impl TrialScene {
     }
 
     /// Sets the hand's controls to open (at `open_w` for the default jaw, whose fingers are
-    /// also placed there) or closed; `closed_share` in [0, 1] moves a user gripper's control
-    /// that far from open to closed (the default jaw closes at once: its servo is damped).
-    fn set_hand<M: ModelType>(
-        &self,
-        d: &mut MjData<M>,
-        closed: bool,
-        open_w: f64,
-        closed_share: f64,
-    ) {
+    /// also placed there) or closing, `closing_s` into the close: the default jaw's target
+    /// gap closes at the closing speed (up to its cap), a user gripper's control moves from
+    /// open to closed over [`USER_CLOSE_RAMP_S`].
+    fn set_hand<M: ModelType>(&self, d: &mut MjData<M>, closed: bool, open_w: f64, closing_s: f64) {
         match &self.ids.hand {
             Hand::Jaw {
                 finger_qpos,
-                finger_act,
+                act,
+                closing_speed_m_s,
+                ..
             } => {
-                let g = &self.gripper;
-                let q_open = 0.5 * (g.max_opening_m - open_w);
-                for k in 0..2 {
-                    if closed {
-                        d.ctrl_mut()[finger_act[k]] = 0.5 * g.max_opening_m;
-                    } else {
-                        d.qpos_mut()[finger_qpos[k]] = q_open;
-                        d.ctrl_mut()[finger_act[k]] = q_open;
+                // The gap tendon's length is q_left + q_right = max opening - pad distance.
+                let open_len = self.gripper.max_opening_m - open_w;
+                if closed {
+                    let cap = crate::scene::jaw_target_cap_m(&self.gripper);
+                    d.ctrl_mut()[*act] = (open_len + closing_speed_m_s * closing_s).min(cap);
+                } else {
+                    for &q in finger_qpos {
+                        d.qpos_mut()[q] = 0.5 * open_len;
                     }
+                    d.ctrl_mut()[*act] = open_len;
                 }
             }
             Hand::User {
@@ -210,7 +138,7 @@ impl TrialScene {
                 ctrl_closed,
             } => {
                 let s = if closed {
-                    closed_share.clamp(0.0, 1.0)
+                    (closing_s / USER_CLOSE_RAMP_S).clamp(0.0, 1.0)
                 } else {
                     0.0
                 };
@@ -219,14 +147,34 @@ impl TrialScene {
         }
     }
 
-    /// The hand's closing actuators have stopped moving.
-    fn settled<M: ModelType>(&self, d: &MjData<M>) -> bool {
+    /// A user gripper's closing actuator has stopped moving.
+    fn user_settled<M: ModelType>(&self, d: &MjData<M>) -> bool {
         let v = d.actuator_velocity();
         match &self.ids.hand {
-            Hand::Jaw { finger_act, .. } => finger_act
-                .iter()
-                .all(|&a| v.get(a).is_some_and(|x| x.abs() < SETTLED_SPEED_M_S)),
+            Hand::Jaw { .. } => false,
             Hand::User { act, .. } => v.get(*act).is_some_and(|x| x.abs() < SETTLED_SPEED_M_S),
+        }
+    }
+
+    /// The default jaw's servo pushes at (nearly) the grip force and its fingers have stopped.
+    pub(crate) fn jaw_at_force<M: ModelType>(&self, d: &MjData<M>) -> bool {
+        match &self.ids.hand {
+            Hand::Jaw {
+                act, grip_force_n, ..
+            } => {
+                let f = d.actuator_force().get(*act).copied().unwrap_or(0.0);
+                let v = d.actuator_velocity().get(*act).copied().unwrap_or(0.0);
+                f >= FORCE_SHARE * grip_force_n && v.abs() < SETTLED_SPEED_M_S
+            }
+            Hand::User { .. } => false,
+        }
+    }
+
+    /// After the close, the default jaw's target goes to its cap: the servo stays clamped at
+    /// the grip force however the object moves in the pads (force control, not position).
+    fn hold_grip<M: ModelType>(&self, d: &mut MjData<M>) {
+        if let Hand::Jaw { act, .. } = &self.ids.hand {
+            d.ctrl_mut()[*act] = crate::scene::jaw_target_cap_m(&self.gripper);
         }
     }
 
@@ -262,11 +210,23 @@ impl TrialScene {
         warn[MjtWarning::mjWARN_BADQACC as usize].number > 0
     }
 
-    /// The object's origin in the palm frame.
-    fn object_in_palm<M: ModelType>(&self, d: &MjData<M>) -> Point3<f64> {
-        let palm = self.body_pose(d, self.ids.palm_body);
-        let p = d.xpos()[self.ids.object_body];
-        palm.inverse_transform_point(&Point3::new(p[0], p[1], p[2]))
+    /// The object's pose in the palm (pad) frame; its centre of mass in that frame.
+    pub(crate) fn object_in_palm<M: ModelType>(&self, d: &MjData<M>) -> (Pose, Point3<f64>) {
+        let palm_from_sim = self.body_pose(d, self.ids.palm_body).inverse();
+        let pose = palm_from_sim * self.body_pose(d, self.ids.object_body);
+        let c = d.xipos()[self.ids.object_body];
+        (pose, palm_from_sim * Point3::new(c[0], c[1], c[2]))
+    }
+
+    /// Sum of the contact normal forces of each finger on the object, newtons.
+    pub(crate) fn pad_normal_n<M: ModelType>(&self, d: &MjData<M>) -> [f64; 2] {
+        let mut sum = [0.0; 2];
+        for (i, c) in d.contact().iter().enumerate() {
+            if let Some(Some(k)) = self.object_contact_finger(c.geom1, c.geom2) {
+                sum[k] += d.contact_force(i)[0];
+            }
+        }
+        sum
     }
 
     /// Where each finger touches the object now, in the object's body frame.
@@ -306,8 +266,29 @@ impl TrialScene {
         open_width_m: f64,
     ) -> (TrialOutcome, FingerContacts) {
         let mut contacts = FingerContacts::default();
-        let out = self.trial(data, object_from_grasp, open_width_m, &mut contacts);
+        let out = self.trial(
+            data,
+            object_from_grasp,
+            open_width_m,
+            &mut contacts,
+            &mut |_| {},
+        );
         (out, contacts)
+    }
+
+    /// [`Self::run_trial`], calling `watch` after every step of the close, the lift, the
+    /// shake and the hold (it only reads the state, so the outcome is `run_trial`'s): the
+    /// physics tests measure the trial itself through it.
+    #[cfg(test)]
+    pub(crate) fn run_trial_watching<M: ModelType>(
+        &self,
+        data: &mut MjData<M>,
+        object_from_grasp: &Pose,
+        open_width_m: f64,
+        watch: &mut dyn FnMut(&Run<'_, '_, M>),
+    ) -> TrialOutcome {
+        let mut contacts = FingerContacts::default();
+        self.trial(data, object_from_grasp, open_width_m, &mut contacts, watch)
     }
 
     /// The trial itself: the penetration check at the grasp pose, then approach, close and
@@ -318,6 +299,7 @@ impl TrialScene {
         object_from_grasp: &Pose,
         open_width_m: f64,
         contacts: &mut FingerContacts,
+        watch: &mut dyn FnMut(&Run<'_, '_, M>),
     ) -> TrialOutcome {
         let mut out = TrialOutcome::not_started(open_width_m);
         let executed = self.executed_pose(object_from_grasp, open_width_m);
@@ -331,8 +313,8 @@ impl TrialScene {
         };
         let phases = run
             .approach(&pre, object_from_grasp)
-            .and_then(|()| run.close(open_w, &mut out, contacts))
-            .and_then(|()| run.lift_shake_hold(object_from_grasp, &mut out));
+            .and_then(|()| run.close_with(open_w, &mut out, contacts, watch))
+            .and_then(|()| run.lift_shake_hold_with(object_from_grasp, &mut out, watch));
         match phases {
             Err(Failure {
                 reason,
@@ -478,6 +460,17 @@ impl From<FailureReason> for Failure {
     }
 }
 
+/// The part of the trial a step of the hand's motion after the close belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Phase {
+    /// The minimum-jerk lift.
+    Lift,
+    /// The shake about the two axes.
+    Shake,
+    /// Still at the top.
+    Hold,
+}
+
 /// One trial past the penetration check: the simulation it steps and what every phase
 /// needs to report an outcome.
 pub(crate) struct Run<'s, 'd, M: ModelType> {
@@ -507,12 +500,13 @@ impl<M: ModelType> Run<'_, '_, M> {
         (Vector3::from(oz) - Vector3::from(self.object_start)).dot(&self.scene.up)
     }
 
-    /// The open hand moves from the pre-grasp pose `pre` to the grasp along a smoothstep.
+    /// The open hand moves from the pre-grasp pose `pre` to the grasp along a minimum-jerk
+    /// profile.
     pub(crate) fn approach(&mut self, pre: &Pose, object_from_grasp: &Pose) -> Result<(), Failure> {
         let t = &self.scene.params.trial;
         let n_approach = (t.approach_time_s / t.timestep_s).ceil().max(1.0) as u32;
         for i in 1..=n_approach {
-            let s = smoothstep(i as f64 / n_approach as f64);
+            let s = min_jerk(i as f64 / n_approach as f64);
             let pose = pre.lerp_slerp(object_from_grasp, s);
             self.scene.set_target(self.data, &pose);
             self.step()?;
@@ -520,19 +514,10 @@ impl<M: ModelType> Run<'_, '_, M> {
         Ok(())
     }
 
-    /// Closes until the fingers stop (or time runs out), then records the closing width and
-    /// the finger contacts; fails as missed unless both fingers touch the object.
-    pub(crate) fn close(
-        &mut self,
-        open_w: f64,
-        out: &mut TrialOutcome,
-        contacts: &mut FingerContacts,
-    ) -> Result<(), Failure> {
-        self.close_with(open_w, out, contacts, &mut |_| {})
-    }
-
-    /// [`Self::close`], calling `watch` after every step (it only reads the state, so the
-    /// steps are the trial's).
+    /// Closes until the pads squeeze at the grip force (a user gripper: until its fingers
+    /// stop), or time runs out, then records the closing width and the finger contacts; fails
+    /// as missed unless both fingers touched the object over the close's last steps. Calls
+    /// `watch` after every step (it only reads the state, so the steps are the trial's).
     pub(crate) fn close_with(
         &mut self,
         open_w: f64,
@@ -543,89 +528,141 @@ impl<M: ModelType> Run<'_, '_, M> {
         let scene = self.scene;
         let t = &scene.params.trial;
         let dt = t.timestep_s;
-        let ramp_s = match scene.ids.hand {
-            Hand::Jaw { .. } => 0.0,
-            Hand::User { .. } => USER_CLOSE_RAMP_S,
-        };
-        // A user jaw may need longer than the default jaw to close: it gets the time it took to
-        // close on nothing (measured from its MJCF) after the ramp.
-        let close_s = match &scene.user_measured {
-            Some(m) => t.max_close_time_s.max(ramp_s + m.close_time_s),
-            None => t.max_close_time_s,
+        let (ramp_s, close_s) = match (&scene.ids.hand, &scene.user_measured) {
+            // The pads meet after open_w / v at the closing speed.
+            (
+                Hand::Jaw {
+                    closing_speed_m_s, ..
+                },
+                _,
+            ) => (0.0, open_w / closing_speed_m_s + t.max_close_time_s),
+            // A user jaw may need longer than the default close: it gets the time it took to
+            // close on nothing (measured from its MJCF) after the ramp.
+            (Hand::User { .. }, Some(m)) => (
+                USER_CLOSE_RAMP_S,
+                t.max_close_time_s.max(USER_CLOSE_RAMP_S + m.close_time_s),
+            ),
+            (Hand::User { .. }, None) => (USER_CLOSE_RAMP_S, t.max_close_time_s),
         };
         let n_close = (close_s / dt).ceil().max(1.0) as u32;
         let n_min = ((MIN_CLOSE_TIME_S.max(ramp_s)) / dt).ceil() as u32;
+        let mut both = [false; MISSED_WINDOW];
+        let mut at_force = 0u32;
         for i in 1..=n_close {
-            let share = if ramp_s > 0.0 {
-                i as f64 * dt / ramp_s
-            } else {
-                1.0
-            };
-            scene.set_hand(self.data, true, open_w, share);
+            scene.set_hand(self.data, true, open_w, i as f64 * dt);
             self.step()?;
             watch(self);
-            if i >= n_min && scene.settled(self.data) {
+            let (touch, _) = scene.contacts(self.data);
+            both[i as usize % MISSED_WINDOW] = touch[0] && touch[1];
+            if touch[0] && touch[1] && scene.jaw_at_force(self.data) {
+                at_force += 1;
+            } else {
+                at_force = 0;
+            }
+            if at_force >= FORCE_STEPS || (i >= n_min && scene.user_settled(self.data)) {
+                break;
+            }
+            // The default jaw closed on nothing: its pads met each other.
+            if matches!(scene.ids.hand, Hand::Jaw { .. })
+                && !(touch[0] || touch[1])
+                && scene.closing_width_m(self.data) < EMPTY_GAP_M
+            {
                 break;
             }
         }
+        scene.hold_grip(self.data);
         out.closing_width_m = scene.closing_width_m(self.data);
         *contacts = scene.finger_contact_points(self.data);
         let (touch, _) = scene.contacts(self.data);
         out.finger_contacts = touch.iter().filter(|&&b| b).count() as u8;
-        if !(touch[0] && touch[1]) {
+        if 2 * both.iter().filter(|&&b| b).count() < MISSED_WINDOW {
             return Err(FailureReason::Missed.into());
         }
         Ok(())
     }
 
-    /// Lifts, shakes about the grasp's y then z axis, and holds, watching the object relative
-    /// to the palm: it is lost when it slips too far or no finger touches it for a while.
-    fn lift_shake_hold(
+    /// Where the hand is at step `i` (from 1) after the close: the minimum-jerk lift, one
+    /// shake cycle about each of `axes` (through the grasp origin), then still at the top.
+    pub(crate) fn hand_target(
+        &self,
+        object_from_grasp: &Pose,
+        i: u32,
+        axes: &[Vector3<f64>; 2],
+    ) -> (Pose, Phase) {
+        let t = &self.scene.params.trial;
+        let dt = t.timestep_s;
+        let n_lift = (t.lift_time_s / dt).ceil().max(1.0) as u32;
+        let n_cycle = (t.shake_period_s / dt).ceil() as u32;
+        let n_shake = n_cycle * t.shake_cycles;
+        let lifted = Isometry3::from_parts(
+            Translation3::from(
+                object_from_grasp.translation.vector + self.scene.up * t.lift_height_m,
+            ),
+            object_from_grasp.rotation,
+        );
+        if i <= n_lift {
+            let pose = object_from_grasp.lerp_slerp(&lifted, min_jerk(i as f64 / n_lift as f64));
+            return (pose, Phase::Lift);
+        }
+        let j = i - n_lift;
+        if j > 2 * n_shake {
+            return (lifted, Phase::Hold);
+        }
+        let (axis, j) = if j <= n_shake {
+            (axes[0], j)
+        } else {
+            (axes[1], j - n_shake)
+        };
+        let in_cycle = (j - 1) % n_cycle.max(1) + 1;
+        let period_s = n_cycle as f64 * dt;
+        let ang = shake_profile(in_cycle as f64 * dt, period_s, t.shake_amplitude_rad);
+        let r = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), ang);
+        (
+            Isometry3::from_parts(lifted.translation, r * lifted.rotation),
+            Phase::Shake,
+        )
+    }
+
+    /// Steps of the lift, the shake and the hold.
+    pub(crate) fn after_close_steps(&self) -> u32 {
+        let t = &self.scene.params.trial;
+        let dt = t.timestep_s;
+        let n_lift = (t.lift_time_s / dt).ceil().max(1.0) as u32;
+        let n_shake = (t.shake_period_s / dt).ceil() as u32 * t.shake_cycles;
+        n_lift + 2 * n_shake + (t.hold_time_s / dt).ceil() as u32
+    }
+
+    /// Lifts, shakes about the grasp's z then x axis, and holds, watching the object relative
+    /// to the pads: it is lost when its centre of mass moves or it turns too far, or no finger
+    /// touches it for a while. Calls `watch` after every step (it only reads the state).
+    pub(crate) fn lift_shake_hold_with(
         &mut self,
         object_from_grasp: &Pose,
         out: &mut TrialOutcome,
+        watch: &mut dyn FnMut(&Self),
     ) -> Result<(), Failure> {
         let scene = self.scene;
         let t = &scene.params.trial;
-        let dt = t.timestep_s;
-        let up = scene.up;
         scene.support(self.data, false);
-        let held_at = scene.object_in_palm(self.data);
-        let lifted = Isometry3::from_parts(
-            Translation3::from(object_from_grasp.translation.vector + up * t.lift_height_m),
-            object_from_grasp.rotation,
-        );
-        let n_lift = (t.lift_time_s / dt).ceil().max(1.0) as u32;
-        let n_shake = (t.shake_period_s * t.shake_cycles as f64 / dt).ceil() as u32;
-        let n_hold = (t.hold_time_s / dt).ceil() as u32;
+        let (held_pose, held_com) = scene.object_in_palm(self.data);
+        // The shake's axes: the grasp's z, then its approach x (decision 0059: the closing
+        // axis's torsion is loaded by gravity already; these two load the pads' shear).
         let axes = [
-            object_from_grasp.rotation * Vector3::y(),
             object_from_grasp.rotation * Vector3::z(),
+            object_from_grasp.rotation * Vector3::x(),
         ];
         let mut no_contact = 0u32;
-        let total = n_lift + 2 * n_shake + n_hold;
-        for i in 1..=total {
-            let phase_lift = i <= n_lift;
-            let target = if phase_lift {
-                object_from_grasp.lerp_slerp(&lifted, smoothstep(i as f64 / n_lift as f64))
-            } else if i <= n_lift + 2 * n_shake {
-                let j = i - n_lift;
-                let (axis, j) = if j <= n_shake {
-                    (axes[0], j)
-                } else {
-                    (axes[1], j - n_shake)
-                };
-                let ang = t.shake_amplitude_rad
-                    * (std::f64::consts::TAU * (j as f64 * dt) / t.shake_period_s).sin();
-                let r = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), ang);
-                Isometry3::from_parts(lifted.translation, r * lifted.rotation)
-            } else {
-                lifted
-            };
+        let (mut grip_sum, mut grip_steps) = (0.0, 0u32);
+        for i in 1..=self.after_close_steps() {
+            let (target, phase) = self.hand_target(object_from_grasp, i, &axes);
             scene.set_target(self.data, &target);
             self.step()?;
-            let slip = (scene.object_in_palm(self.data) - held_at).norm();
+            watch(self);
+            let (pose, com) = scene.object_in_palm(self.data);
+            let slip = (com - held_com).norm();
+            let turned = (held_pose.rotation.inverse() * pose.rotation).angle();
             out.slip_m = out.slip_m.max(slip);
+            out.slip_rad = out.slip_rad.max(turned);
             let (touch, _) = scene.contacts(self.data);
             if touch[0] || touch[1] {
                 no_contact = 0;
@@ -633,8 +670,16 @@ impl<M: ModelType> Run<'_, '_, M> {
                 no_contact += 1;
             }
             out.finger_contacts = touch.iter().filter(|&&b| b).count() as u8;
-            if slip > t.drop_distance_m || no_contact >= LOST_CONTACT_STEPS {
-                let reason = if phase_lift {
+            if phase == Phase::Hold {
+                let [l, r] = scene.pad_normal_n(self.data);
+                grip_sum += 0.5 * (l + r);
+                grip_steps += 1;
+            }
+            if slip > t.drop_distance_m
+                || turned > t.drop_angle_rad
+                || no_contact >= LOST_CONTACT_STEPS
+            {
+                let reason = if phase == Phase::Lift {
                     FailureReason::SlippedDuringLift
                 } else {
                     FailureReason::LostDuringShake
@@ -645,6 +690,12 @@ impl<M: ModelType> Run<'_, '_, M> {
                 });
             }
         }
+        out.grip_force_n = Some(if grip_steps > 0 {
+            grip_sum / f64::from(grip_steps)
+        } else {
+            let [l, r] = scene.pad_normal_n(self.data);
+            0.5 * (l + r)
+        });
         Ok(())
     }
 

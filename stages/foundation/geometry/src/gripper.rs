@@ -44,6 +44,13 @@ pub struct GripperConfig {
     pub hand_depth_m: f64,
     /// Palm extent along z.
     pub hand_height_m: f64,
+    /// The default jaw's set grip force: each pad squeezes this hard at any width once closed,
+    /// newtons (Robotiq 2F-85: 20-235 N over its force register 0-255; the default is the
+    /// register's quarter, 64, docs/decisions/0059-the-default-jaw-is-a-2f-85.md).
+    pub grip_force_n: f64,
+    /// The rate at which the default jaw's pads close their gap, m/s (2F-85: 0.02-0.15; the
+    /// default is its full speed, the drivers' usual setting).
+    pub closing_speed_m_s: f64,
 }
 
 impl Default for GripperConfig {
@@ -56,6 +63,8 @@ impl Default for GripperConfig {
             finger_bite_m: 0.01,
             hand_depth_m: 0.125,
             hand_height_m: 0.03,
+            grip_force_n: 20.0 + 215.0 * 64.0 / 255.0,
+            closing_speed_m_s: 0.15,
         }
     }
 }
@@ -126,6 +135,25 @@ impl GripperConfig {
                     problem: format!("must be a length in (0, 2] metres, got {v}"),
                 });
             }
+        }
+        if !(self.grip_force_n.is_finite() && (1.0..=1000.0).contains(&self.grip_force_n)) {
+            return Err(GripperError::Invalid {
+                field: "grip_force_n",
+                problem: format!(
+                    "must be a force in [1, 1000] newtons, got {}",
+                    self.grip_force_n
+                ),
+            });
+        }
+        if !(self.closing_speed_m_s.is_finite() && (0.001..=2.0).contains(&self.closing_speed_m_s))
+        {
+            return Err(GripperError::Invalid {
+                field: "closing_speed_m_s",
+                problem: format!(
+                    "must be a speed in [0.001, 2] m/s, got {}",
+                    self.closing_speed_m_s
+                ),
+            });
         }
         if self.finger_bite_m > self.finger_length_m {
             return Err(GripperError::Invalid {

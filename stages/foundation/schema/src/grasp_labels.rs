@@ -20,6 +20,9 @@ pub const FAILURE_REASONS: [&str; 5] = [
     "instability",
 ];
 
+/// What limits a grasp in the analytic twin, as written in `twin_limit`.
+pub const TWIN_LIMITS: [&str; 3] = ["force", "torque", "no_contact"];
+
 /// One row of `grasp_labels`. Lengths in metres, times in seconds of simulated time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GraspLabelRecord {
@@ -35,8 +38,12 @@ pub struct GraspLabelRecord {
     pub failure_reason: Option<String>,
     /// Object height gained at the end of the trial (or when it was lost).
     pub lift_m: f64,
-    /// Largest displacement of the object relative to the palm after closing.
+    /// Largest displacement of the object's centre of mass relative to the pads after closing.
     pub slip_m: f64,
+    /// Largest rotation of the object relative to the pads after closing, radians.
+    pub slip_rad: f64,
+    /// Mean normal force per pad through the hold, newtons; null when the trial ended first.
+    pub grip_force_n: Option<f64>,
     /// Fingers (0..2) touching the object at the end.
     pub finger_contacts: u8,
     /// Pad distance when the fingers stopped closing.
@@ -57,6 +64,12 @@ pub struct GraspLabelRecord {
     pub density_kg_m3: f64,
     /// VHACD convex pieces of the object's collision model.
     pub convex_pieces: u32,
+    /// The analytic twin's signed margin: 1 minus the worst pad's use of its friction limit
+    /// against the gravity and inertia wrench at the lift's and the shake's peaks, at the set
+    /// grip force; positive where the grasp should hold (floored at -100).
+    pub twin_margin: f64,
+    /// What limits the grasp in the twin: one of [`TWIN_LIMITS`].
+    pub twin_limit: String,
     /// Perturbed re-executions of the grasp (pose, friction, mass, centre of mass), the K of
     /// `[grasp_label.robust] trials`; 0 when robust labels are off.
     pub robust_trials: u32,
@@ -77,6 +90,8 @@ pub fn grasp_labels_schema() -> SchemaRef {
         f("failure_reason", DataType::Utf8, true),
         f("lift_m", DataType::Float64, false),
         f("slip_m", DataType::Float64, false),
+        f("slip_rad", DataType::Float64, false),
+        f("grip_force_n", DataType::Float64, true),
         f("finger_contacts", DataType::UInt8, false),
         f("closing_width_m", DataType::Float64, false),
         f("drop_time_s", DataType::Float64, true),
@@ -87,6 +102,8 @@ pub fn grasp_labels_schema() -> SchemaRef {
         f("friction", DataType::Float64, false),
         f("density_kg_m3", DataType::Float64, false),
         f("convex_pieces", DataType::UInt32, false),
+        f("twin_margin", DataType::Float64, false),
+        f("twin_limit", DataType::Utf8, false),
         f("robust_trials", DataType::UInt32, false),
         f("robust_successes", DataType::UInt32, false),
         f("robust_success_probability", DataType::Float64, true),
@@ -118,6 +135,8 @@ pub fn grasp_labels_to_batch(rows: &[GraspLabelRecord]) -> Result<RecordBatch, T
         )),
         f64s(|r| r.lift_m),
         f64s(|r| r.slip_m),
+        f64s(|r| r.slip_rad),
+        Arc::new(Float64Array::from_iter(rows.iter().map(|r| r.grip_force_n))),
         u8s(|r| r.finger_contacts),
         f64s(|r| r.closing_width_m),
         Arc::new(Float64Array::from_iter(rows.iter().map(|r| r.drop_time_s))),
@@ -128,6 +147,10 @@ pub fn grasp_labels_to_batch(rows: &[GraspLabelRecord]) -> Result<RecordBatch, T
         f64s(|r| r.friction),
         f64s(|r| r.density_kg_m3),
         u32s(|r| r.convex_pieces),
+        f64s(|r| r.twin_margin),
+        Arc::new(StringArray::from_iter_values(
+            rows.iter().map(|r| r.twin_limit.as_str()),
+        )),
         u32s(|r| r.robust_trials),
         u32s(|r| r.robust_successes),
         Arc::new(Float64Array::from_iter(
@@ -143,7 +166,7 @@ pub fn grasp_labels_from_batch(b: &RecordBatch) -> Result<Vec<GraspLabelRecord>,
     let u8c = |c: &'static str| col::<UInt8Array>(b, c, "uint8");
     let u32c = |c: &'static str| col::<UInt32Array>(b, c, "uint32");
     let f64c = |c: &'static str| col::<Float64Array>(b, c, "float64");
-    let (ids, reason) = (s("object_id")?, s("failure_reason")?);
+    let (ids, reason, limit) = (s("object_id")?, s("failure_reason")?, s("twin_limit")?);
     let (part, fingers) = (u8c("part_label")?, u8c("finger_contacts")?);
     let (index, steps, pieces) = (
         u32c("grasp_index")?,
@@ -155,6 +178,11 @@ pub fn grasp_labels_from_batch(b: &RecordBatch) -> Result<Vec<GraspLabelRecord>,
         u32c("robust_trials")?,
         u32c("robust_successes")?,
         f64c("robust_success_probability")?,
+    );
+    let (slip_rad, grip, margin) = (
+        f64c("slip_rad")?,
+        f64c("grip_force_n")?,
+        f64c("twin_margin")?,
     );
     let (lift, slip, width, drop, time) = (
         f64c("lift_m")?,
@@ -178,6 +206,8 @@ pub fn grasp_labels_from_batch(b: &RecordBatch) -> Result<Vec<GraspLabelRecord>,
             failure_reason: (!reason.is_null(i)).then(|| reason.value(i).to_string()),
             lift_m: lift.value(i),
             slip_m: slip.value(i),
+            slip_rad: slip_rad.value(i),
+            grip_force_n: (!grip.is_null(i)).then(|| grip.value(i)),
             finger_contacts: fingers.value(i),
             closing_width_m: width.value(i),
             drop_time_s: (!drop.is_null(i)).then(|| drop.value(i)),
@@ -188,6 +218,8 @@ pub fn grasp_labels_from_batch(b: &RecordBatch) -> Result<Vec<GraspLabelRecord>,
             friction: friction.value(i),
             density_kg_m3: density.value(i),
             convex_pieces: pieces.value(i),
+            twin_margin: margin.value(i),
+            twin_limit: limit.value(i).to_string(),
             robust_trials: robust_trials.value(i),
             robust_successes: robust_successes.value(i),
             robust_success_probability: (!robust_p.is_null(i)).then(|| robust_p.value(i)),
@@ -210,6 +242,8 @@ mod tests {
             failure_reason: (!success).then(|| FAILURE_REASONS[1].to_string()),
             lift_m: 0.1,
             slip_m: 0.002,
+            slip_rad: 0.01,
+            grip_force_n: success.then_some(73.9),
             finger_contacts: 2,
             closing_width_m: 0.03,
             drop_time_s: (!success).then_some(0.4),
@@ -220,6 +254,8 @@ mod tests {
             friction: 0.5,
             density_kg_m3: 400.0,
             convex_pieces: 12,
+            twin_margin: if success { 0.4 } else { -0.2 },
+            twin_limit: TWIN_LIMITS[1].to_string(),
             robust_trials: if success { 8 } else { 0 },
             robust_successes: if success { 6 } else { 0 },
             robust_success_probability: success.then_some(0.75),
