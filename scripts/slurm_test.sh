@@ -120,8 +120,17 @@ done
 say "cluster up: $(sinfo -h -o '%P %a %D %t')"
 
 # --- reference: one process -----------------------------------------------------------------
-say "one-process build of $MANIFEST"
-"$BIN" build "$MANIFEST" --out "$RUN/one" --quiet >/dev/null || die "the one-process build failed"
+# CI has just built $MANIFEST in one process with this binary (build/tiny); pointing
+# LANGSHAPE_SLURM_REFERENCE at it saves a second identical build. It must be a finished build
+# (dataset.json) that `status` accepts; anything else is built afresh.
+REF=${LANGSHAPE_SLURM_REFERENCE:-}
+if [ -n "$REF" ] && [ -f "$REF/dataset.json" ] && "$BIN" status "$REF" >/dev/null 2>&1; then
+    say "one-process reference: $REF (already built by this binary)"
+    ln -s "$(cd "$REF" && pwd)" "$RUN/one"
+else
+    say "one-process build of $MANIFEST"
+    "$BIN" build "$MANIFEST" --out "$RUN/one" --quiet >/dev/null || die "the one-process build failed"
+fi
 
 # --- the Slurm build ------------------------------------------------------------------------
 say "langshape slurm $MANIFEST --workers $WORKERS --submit"

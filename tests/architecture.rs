@@ -146,3 +146,33 @@ fn imports_run_one_way_down_the_floors() {
         "imports against the floors: {violations:#?}"
     );
 }
+
+#[test]
+fn the_dataset_application_compiles_no_model_crate() {
+    // Decision 0061: the downstream sections of a manifest are typed by the downstream
+    // application, so a dataset build never compiles candle or tokenizers.
+    let members = members();
+    let mut seen = std::collections::BTreeSet::new();
+    let mut todo = vec!["langshape-dataset".to_string()];
+    while let Some(n) = todo.pop() {
+        if let Some((_, deps)) = members.get(&n) {
+            for d in deps {
+                if seen.insert(d.clone()) {
+                    todo.push(d.clone());
+                }
+            }
+        }
+    }
+    for model in [
+        "langshape-grounding",
+        "langshape-grasp-score",
+        "langshape-grasp-detect",
+        "langshape-nn",
+        "langshape-downstream",
+    ] {
+        assert!(
+            !seen.contains(model),
+            "langshape-dataset depends on {model}"
+        );
+    }
+}

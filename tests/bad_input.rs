@@ -473,6 +473,129 @@ fn bad_manifests_are_rejected_before_any_work_naming_the_key() {
 
 /// Paths are confined to their roots: a model id with `../` or an absolute path never becomes
 /// a path (the check every reader and the tree writer use).
+/// An enumerated flag takes only its listed values: clap rejects any other before the command
+/// runs (nothing needs to exist), naming the value and the flag and listing the possible
+/// values; `--help` lists them with what each means. The older spellings still parse.
+#[test]
+fn bad_enumerated_flag_values_are_rejected_listing_the_possible_values() {
+    let cases: &[(&[&str], &str, &str)] = &[
+        (
+            &["train-grounding", "nowhere", "--method", "scrach"],
+            "'scrach' for '--method <METHOD>'",
+            "[possible values: langpartgpd, scratch, zero]",
+        ),
+        (
+            &["train-grounding", "nowhere", "--split-mode", "partwise"],
+            "'partwise' for '--split-mode <SPLIT_MODE>'",
+            "[possible values: part_wise, object_wise]",
+        ),
+        (
+            &["train-grounding", "nowhere", "--modes", "known_all,all"],
+            "'all' for '--modes <MODES>'",
+            "one_best_part]",
+        ),
+        (
+            &["train-scorer", "nowhere", "--encoder", "pointnet2"],
+            "'pointnet2' for '--encoder <ENCODER>'",
+            "[possible values: pointnet, pointnet++]",
+        ),
+        (
+            &["eval", "nowhere", "--model", "m", "--table", "IV"],
+            "'IV' for '--table <TABLE>'",
+            "[possible values: I, II, III]",
+        ),
+        (
+            &[
+                "eval-scorer",
+                "nowhere",
+                "--model",
+                "m",
+                "--split",
+                "testing",
+            ],
+            "'testing' for '--split <SPLIT>'",
+            "[possible values: train, val, test]",
+        ),
+        (
+            &["benchmark-grasping", "nowhere", "--observation", "merged"],
+            "'merged' for '--observation <OBSERVATION>'",
+            "[possible values: partial, placement, full]",
+        ),
+        (
+            &["grasp", "--cloud", "c.ply", "--sampler", "gpd"],
+            "'gpd' for '--sampler <SAMPLER>'",
+            "[possible values: closing_region, antipodal]",
+        ),
+        (
+            &[
+                "preview",
+                "nowhere",
+                "--object",
+                "mug",
+                "--out",
+                "x.png",
+                "--colour-by",
+                "red",
+            ],
+            "'red' for '--colour-by <COLOUR_BY>'",
+            "[possible values: outcome, robust]",
+        ),
+        (
+            &[
+                "source",
+                "generate",
+                "--out",
+                "x",
+                "--categories",
+                "mug,spoon",
+            ],
+            "'spoon' for '--categories <CATEGORIES>'",
+            "mug",
+        ),
+    ];
+    for (args, value, listed) in cases {
+        let out = langshape(args);
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {e}");
+        assert!(
+            e.contains(&format!("invalid value {value}")),
+            "{args:?}: {e}"
+        );
+        assert!(e.contains(listed), "{args:?}: {e}");
+    }
+    // Every spelling the hand parsing took still gets past clap (and fails later, on the
+    // missing build folder, not on the value).
+    for args in [
+        &["eval", "nowhere", "--model", "m", "--table", "2"][..],
+        &["train-scorer", "nowhere", "--encoder", "pointnet_plus_plus"],
+        &[
+            "train-grounding",
+            "nowhere",
+            "--compositional",
+            "mug",
+            "--compositional-train",
+            "non_related",
+        ],
+    ] {
+        let e = err(args);
+        assert!(!e.contains("invalid value"), "{args:?}: {e}");
+    }
+    let help = ok(&["train-grounding", "--help"]);
+    assert_eq!(
+        help.matches("language grounding model").count(),
+        1,
+        "one description: {help}"
+    );
+    for listed in [
+        "Possible values:",
+        "- scratch:",
+        "- object_wise:",
+        "- one_best_part:",
+    ] {
+        assert!(help.contains(listed), "{listed}: {help}");
+    }
+}
+
 #[test]
 fn model_ids_with_parent_or_absolute_paths_are_rejected() {
     for bad in [

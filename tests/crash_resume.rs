@@ -6,15 +6,16 @@
 // Test helpers outside #[test] functions fail loudly by design.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+mod support;
+use support::*;
+
 use std::collections::BTreeMap;
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
-
-const BIN: &str = env!("CARGO_BIN_EXE_langshape");
 
 /// Kills the test must survive (the issue asks for at least 10).
 const KILLS: usize = 12;
@@ -39,58 +40,29 @@ impl Rng {
 
 /// Four categories, one object each, four shards: every stage runs on every shard, so the
 /// build commits 4 markers per stage and the kills land in every stage, in a few seconds of work.
+/// Robust trials on (K = 1), so kills also land among the perturbed trials.
 fn write_manifest(dir: &Path) -> PathBuf {
-    let p = dir.join("crash.toml");
-    std::fs::write(
-        &p,
-        "[build]\nname = \"crash\"\nseed = 17\nshards = 4\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\", \"knife\", \"cap\", \"pistol\"]\n\n[grasp_label.robust]\ntrials = 1\n",
+    manifest_seeded(
+        dir,
+        "crash",
+        &["mug", "knife", "cap", "pistol"],
+        4,
+        17,
+        "[grasp_label.robust]\ntrials = 1\n",
     )
-    .unwrap();
-    p
 }
 
+/// Two threads: kills land while a shard's objects run in parallel.
 fn spawn_build(m: &Path, out: &Path) -> Child {
-    Command::new(BIN)
-        .args([
-            "build",
-            m.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--threads",
-            "2",
-        ])
-        .env_remove("RUST_LOG")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
-/// Every regular file under `root`, relative, skipping `_state` when asked.
-fn files(root: &Path, skip_state: bool) -> BTreeMap<String, PathBuf> {
-    fn walk(root: &Path, dir: &Path, skip_state: bool, out: &mut BTreeMap<String, PathBuf>) {
-        let Ok(rd) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for e in rd.flatten() {
-            let p = e.path();
-            let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
-            if skip_state && rel == "_state" {
-                continue;
-            }
-            match e.file_type() {
-                Ok(t) if t.is_dir() => walk(root, &p, skip_state, out),
-                Ok(t) if t.is_file() => {
-                    out.insert(rel, p);
-                }
-                _ => {}
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk(root, root, skip_state, &mut out);
-    out
+    spawn(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--threads",
+        "2",
+    ])
 }
 
 /// A temp name of the commit protocol: `.<final>.tmp-<host>-<pid>` or a file inside the
@@ -105,7 +77,7 @@ fn is_temp(rel: &str) -> bool {
 /// re-run shard deletes its marker first), which is not a violation.
 fn check_tree(out: &Path) -> usize {
     let mut checked = 0;
-    for (rel, path) in files(out, false) {
+    for (rel, path) in files_under(out) {
         let name = rel.rsplit('/').next().unwrap();
         if is_temp(&rel) {
             continue;
@@ -172,7 +144,7 @@ fn committed(out: &Path) -> Snapshot {
             md.len(),
         )
     };
-    for (rel, path) in files(&out.join("_state"), false) {
+    for (rel, path) in files_under(&out.join("_state")) {
         if !rel.ends_with(".done.json") || is_temp(&rel) {
             continue;
         }
@@ -188,7 +160,7 @@ fn committed(out: &Path) -> Snapshot {
 }
 
 fn markers(out: &Path) -> usize {
-    files(&out.join("_state"), false)
+    files_under(&out.join("_state"))
         .keys()
         .filter(|k| k.ends_with(".done.json") && !is_temp(k))
         .count()
@@ -201,10 +173,7 @@ fn check_status_in_progress(out: &Path) -> bool {
         return false;
     }
     let before = markers(out);
-    let r = Command::new(BIN)
-        .args(["status", out.to_str().unwrap(), "--json"])
-        .output()
-        .unwrap();
+    let r = langshape(&["status", out.to_str().unwrap(), "--json"]);
     let after = markers(out);
     if !r.status.success() {
         // Only possible before the manifest copy is committed, which was checked above.
@@ -225,17 +194,6 @@ fn check_status_in_progress(out: &Path) -> bool {
         "status counted {done} shards done with {before}..{after} markers committed"
     );
     true
-}
-
-/// Sum of the `run` column of a build summary.
-fn shards_run(stdout: &str) -> u64 {
-    stdout
-        .lines()
-        .skip_while(|l| !l.starts_with("stage "))
-        .skip(1)
-        .take_while(|l| !l.contains("objects in the source"))
-        .map(|l| l.split_whitespace().nth(1).unwrap().parse::<u64>().unwrap())
-        .sum()
 }
 
 #[test]
@@ -347,30 +305,10 @@ fn build_killed_twelve_times_at_random_moments_resumes_to_the_same_bytes_redoing
     }
     check_tree(&out);
 
-    // Byte for byte the same as the uninterrupted build, with no temp file left anywhere.
-    let a = files(&reference, true);
-    let b = files(&out, true);
-    assert_eq!(
-        a.keys().collect::<Vec<_>>(),
-        b.keys().collect::<Vec<_>>(),
-        "different file sets"
-    );
-    for (rel, pa) in &a {
-        let (x, y) = (std::fs::read(pa).unwrap(), std::fs::read(&b[rel]).unwrap());
-        if x != y {
-            let at = x.iter().zip(&y).take_while(|(p, q)| p == q).count();
-            let around = |v: &[u8]| {
-                String::from_utf8_lossy(&v[at.saturating_sub(300)..(at + 300).min(v.len())])
-                    .into_owned()
-            };
-            panic!(
-                "{rel} differs from the uninterrupted build at byte {at}:\n{}\n---\n{}",
-                around(&x),
-                around(&y)
-            );
-        }
-    }
-    let leftovers: Vec<String> = files(&out, false)
+    // Byte for byte the same as the uninterrupted build (outside `_state/`), with no temp file
+    // left anywhere.
+    assert_same_outputs(&reference, &out);
+    let leftovers: Vec<String> = files_under(&out)
         .into_keys()
         .filter(|k| is_temp(k))
         .collect();
@@ -378,7 +316,7 @@ fn build_killed_twelve_times_at_random_moments_resumes_to_the_same_bytes_redoing
         leftovers.is_empty(),
         "temp files left behind: {leftovers:?}"
     );
-    let marker_files: Vec<String> = files(&out.join("_state"), false)
+    let marker_files: Vec<String> = files_under(&out.join("_state"))
         .into_keys()
         .filter(|k| k.ends_with(".done.json"))
         .collect();
@@ -394,12 +332,8 @@ fn build_killed_twelve_times_at_random_moments_resumes_to_the_same_bytes_redoing
 #[test]
 fn grasp_labels_from_a_cached_decomposition_differed_from_fresh_ones() {
     let tmp = tempfile::tempdir().unwrap();
-    let m = tmp.path().join("mug.toml");
-    std::fs::write(
-        &m,
-        "[build]\nname = \"mug\"\nseed = 17\nshards = 1\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\"]\n\n[grasp_label.robust]\ntrials = 0\n",
-    )
-    .unwrap();
+    // Seed 17: the seed the regression was found at.
+    let m = manifest_seeded(tmp.path(), "mug", &["mug"], 1, 17, "");
     let out = tmp.path().join("out");
     let r = spawn_build(&m, &out).wait_with_output().unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));

@@ -6,25 +6,11 @@
 // Test helpers outside #[test] functions fail loudly by design.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::collections::BTreeMap;
+mod support;
+use support::*;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-const BIN: &str = env!("CARGO_BIN_EXE_langshape");
-
-fn build(m: &Path, out: &Path) -> Output {
-    Command::new(BIN)
-        .args([
-            "build",
-            m.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-        ])
-        .env_remove("RUST_LOG")
-        .output()
-        .unwrap()
-}
+use std::process::Command;
 
 /// Unmounts the tmpfs however the test ends.
 struct Mount(PathBuf);
@@ -35,26 +21,12 @@ impl Drop for Mount {
     }
 }
 
-fn files(root: &Path) -> BTreeMap<String, Vec<u8>> {
-    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
-        for e in std::fs::read_dir(dir).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                walk(root, &p, out);
-            } else {
-                let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
-                out.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk(root, root, &mut out);
-    out
-}
-
-/// No temp file anywhere, every Parquet file complete, every JSON file parses.
+/// No temp file anywhere (`_state/` included), every Parquet file complete, every JSON file
+/// parses.
 fn assert_no_partial_files(root: &Path) {
-    for (rel, bytes) in files(root) {
+    assert!(root.is_dir(), "{} is not a folder", root.display());
+    for (rel, path) in files_under(root) {
+        let bytes = std::fs::read(&path).unwrap();
         let name = rel.rsplit('/').next().unwrap();
         assert!(!name.starts_with('.'), "{rel}: a temp file was left behind");
         if rel.ends_with(".parquet") {
@@ -78,12 +50,7 @@ fn full_disk_stops_the_build_naming_the_file_and_a_resume_after_freeing_space_co
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
-    let m = tmp.path().join("full.toml");
-    std::fs::write(
-        &m,
-        "[build]\nname = \"full\"\nseed = 5\nshards = 2\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\", \"knife\"]\n\n[grasp_label.robust]\ntrials = 0\n",
-    )
-    .unwrap();
+    let m = manifest_seeded(tmp.path(), "full", &["mug", "knife"], 2, 5, "");
     let reference = tmp.path().join("ref");
     let r = build(&m, &reference);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
@@ -124,16 +91,6 @@ fn full_disk_stops_the_build_naming_the_file_and_a_resume_after_freeing_space_co
     let r = build(&m, &out);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert_no_partial_files(&out);
-    let (a, b) = (files(&reference), files(&out));
-    for (rel, bytes) in &a {
-        if rel.starts_with("_state/") {
-            continue;
-        }
-        assert!(b.get(rel) == Some(bytes), "{rel} differs after the resume");
-    }
-    assert_eq!(
-        a.keys().filter(|k| !k.starts_with("_state/")).count(),
-        b.keys().filter(|k| !k.starts_with("_state/")).count()
-    );
+    assert_same_outputs(&reference, &out);
     drop(guard);
 }

@@ -195,3 +195,240 @@ fn llm_language_build_survives_failures_resends_nothing_and_never_leaks_the_key(
         "the key is in the build folder"
     );
 }
+
+// ---- Structured answers (decision 0060): requests that expect JSON carry its schema. ----
+
+/// An instance of a strict JSON Schema, as a server that enforces it answers: the first value
+/// of every enum, words that pass the corpus rules for the drafted lists.
+fn schema_instance(schema: &serde_json::Value, key: &str) -> serde_json::Value {
+    use serde_json::json;
+    match schema["type"].as_str().unwrap() {
+        "object" => {
+            assert_eq!(schema["additionalProperties"], json!(false), "{schema}");
+            let props = schema["properties"].as_object().unwrap();
+            assert_eq!(schema["required"].as_array().unwrap().len(), props.len());
+            serde_json::Value::Object(
+                props
+                    .iter()
+                    .map(|(k, s)| (k.clone(), schema_instance(s, k)))
+                    .collect(),
+            )
+        }
+        "string" => schema["enum"]
+            .get(0)
+            .cloned()
+            .unwrap_or_else(|| json!("something")),
+        "boolean" => json!(false),
+        "array" => match key {
+            "affordances" => json!(["scoop up some soup", "taste the sauce"]),
+            "intentions" => json!(["I want to taste the sauce", "I need to stir my tea"]),
+            "hyponyms" => json!(["soup spoon", "wooden spoon"]),
+            _ => json!(["teaspoon"]),
+        },
+        other => panic!("unexpected schema type {other}"),
+    }
+}
+
+/// How a loopback model answers.
+#[derive(Clone, Copy)]
+enum Model {
+    /// Honours `response_format` json_schema; without it, prose like a 135M model.
+    Enforcing,
+    /// HTTP 400 to any `response_format`; otherwise a bare part name to the judge and JSON
+    /// wrapped in prose to a draft.
+    Refusing,
+    /// HTTP 400 to any `response_format`, prose to everything else.
+    Prose,
+}
+
+/// A loopback model server; returns the URL, all requests and those with a schema.
+fn model_server(
+    model: Model,
+) -> (
+    String,
+    std::sync::Arc<std::sync::atomic::AtomicU64>,
+    std::sync::Arc<std::sync::atomic::AtomicU64>,
+) {
+    use std::sync::atomic::Ordering;
+    let with_schema = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let w = with_schema.clone();
+    let (url, all) = fake_llm_server(move |req| {
+        let p = &req.payload;
+        let format = &p["response_format"];
+        if !format.is_null() {
+            w.fetch_add(1, Ordering::SeqCst);
+            assert_eq!(format["type"], "json_schema");
+            assert_eq!(format["json_schema"]["strict"], true);
+        }
+        let sys = p["messages"][0]["content"].as_str().unwrap();
+        let user = p["messages"][1]["content"].as_str().unwrap();
+        match (model, format.is_null()) {
+            (Model::Enforcing, false) => {
+                LlmReply::answer(&schema_instance(&format["json_schema"]["schema"], "").to_string())
+            }
+            (Model::Enforcing, true) => LlmReply::answer("Sure! The part is the handle."),
+            (_, false) => LlmReply::raw(
+                "400 Bad Request",
+                r#"{"error":{"message":"response_format is not supported"}}"#.into(),
+            ),
+            (Model::Prose, true) => LlmReply::answer("Sure! The part is the handle."),
+            (Model::Refusing, true) => match sys.split("has these parts: ").nth(1) {
+                Some(list) => LlmReply::answer(list.split([',', '.']).next().unwrap().trim()),
+                None => {
+                    let v = if user.starts_with("Object category:") {
+                        serde_json::json!({"synonyms": ["teaspoon"], "hyponyms": [], "one_best_part": "handle"})
+                    } else {
+                        serde_json::json!({"synonyms": [], "many": false,
+                            "affordances": ["scoop up some soup", "taste the sauce"],
+                            "intentions": ["I want to taste the sauce", "I need to stir my tea"]})
+                    };
+                    LlmReply::answer(&format!("Here is the JSON:\n```json\n{v}\n```"))
+                }
+            },
+        }
+    });
+    (url, all, with_schema)
+}
+
+const STRUCT_KEY: &str = "sk-structured-27182818-do-not-leak";
+
+fn run_keyed(args: &[&str]) -> (bool, String) {
+    let o = Command::new(BIN)
+        .args(args)
+        .env("LANGSHAPE_STRUCT_KEY", STRUCT_KEY)
+        .env("LANGSHAPE_LOG", "debug")
+        .env_remove("RUST_LOG")
+        .output()
+        .unwrap();
+    let log = stdout_and_stderr(&o);
+    assert!(
+        !log.contains(STRUCT_KEY),
+        "the key is in the output of {args:?}"
+    );
+    (o.status.success(), log)
+}
+
+/// A mesh folder declaring a spoon (a category the built-in corpus has no words for) and a
+/// manifest drafting its words through `url`.
+fn spoon_manifest(dir: &Path, url: &str) -> PathBuf {
+    let objs = dir.join("objs");
+    std::fs::create_dir_all(&objs).unwrap();
+    let spoon = format!(
+        "g handle\n{}g bowl\n{}",
+        obj_box([-0.008, -0.004, 0.0], [0.008, 0.004, 0.13], 1),
+        obj_box([-0.022, -0.01, 0.13], [0.022, 0.01, 0.19], 9)
+    );
+    std::fs::write(objs.join("spoon_a.obj"), spoon).unwrap();
+    std::fs::write(
+        objs.join("parts.toml"),
+        "[categories.spoon]\nparts = [\"bowl\", \"handle\"]\n[objects.spoon_a]\ncategory = \"spoon\"\n",
+    )
+    .unwrap();
+    let m = dir.join("spoon.toml");
+    std::fs::write(
+        &m,
+        format!(
+            "[build]\nname = \"spoon\"\nseed = 5\nshards = 1\n[source]\nkind = \"mesh-folder\"\nroot = \"objs\"\n\
+             [language.llm]\nbase_url = \"{url}\"\nmodel = \"tiny-model\"\napi_key_env = \"LANGSHAPE_STRUCT_KEY\"\n\
+             max_concurrency = 1\ntimeout_s = 5\nmax_retries = 1\nbackoff_ms = 5\nrewrite = false\njudge = false\n"
+        ),
+    )
+    .unwrap();
+    m
+}
+
+#[test]
+fn draft_corpus_sends_the_schema_and_falls_back_once_where_it_is_refused() {
+    use std::sync::atomic::Ordering;
+    // A server that enforces the schema: every entry drafted, the best part from the enum.
+    let (url, all, with) = model_server(Model::Enforcing);
+    let tmp = tempfile::tempdir().unwrap();
+    let m = spoon_manifest(tmp.path(), &url);
+    let (ok, said) = run_keyed(&["draft-corpus", m.to_str().unwrap()]);
+    assert!(ok, "{said}");
+    assert!(said.contains("3 entries were missing; 3 drafted"), "{said}");
+    assert!(said.contains("review the drafts (3 entries)"), "{said}");
+    assert_eq!(all.load(Ordering::SeqCst), 3);
+    assert_eq!(
+        with.load(Ordering::SeqCst),
+        3,
+        "every draft carries its schema"
+    );
+    let cats = std::fs::read_to_string(tmp.path().join("corpus/categories.toml")).unwrap();
+    assert!(cats.contains("one_best_part = \"bowl\""), "{cats}");
+    assert!(files_containing(tmp.path(), STRUCT_KEY).is_empty());
+
+    // A server that refuses it: one 400, then every request without the schema.
+    let (url, all, with) = model_server(Model::Refusing);
+    let tmp = tempfile::tempdir().unwrap();
+    let m = spoon_manifest(tmp.path(), &url);
+    let (ok, said) = run_keyed(&["draft-corpus", m.to_str().unwrap()]);
+    assert!(ok, "{said}");
+    assert!(said.contains("3 entries were missing; 3 drafted"), "{said}");
+    assert_eq!(with.load(Ordering::SeqCst), 1, "the schema is not retried");
+    assert_eq!(all.load(Ordering::SeqCst), 4);
+    assert!(said.contains("refuses response_format"), "{said}");
+
+    // A server that answers only prose: nothing drafted, and the output says so and why.
+    let (url, _, _) = model_server(Model::Prose);
+    let tmp = tempfile::tempdir().unwrap();
+    let m = spoon_manifest(tmp.path(), &url);
+    let (ok, said) = run_keyed(&["draft-corpus", m.to_str().unwrap()]);
+    assert!(!ok, "entries are still missing: {said}");
+    assert!(said.contains("nothing was drafted"), "{said}");
+    assert!(!said.contains("review the drafts"), "{said}");
+    assert!(
+        said.contains("not drafted: category `spoon`: the answer is not the JSON asked for"),
+        "{said}"
+    );
+    assert!(said.contains("3 entries are still missing"), "{said}");
+}
+
+/// The language stats of a build, summed over its shards.
+fn llm_stats(out: &Path) -> BTreeMap<String, u64> {
+    let mut sum = BTreeMap::new();
+    for e in std::fs::read_dir(out.join("_cache/llm/stats")).unwrap() {
+        let s: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(e.unwrap().path()).unwrap()).unwrap();
+        for (k, v) in s["llm"].as_object().unwrap() {
+            if let Some(n) = v.as_u64() {
+                *sum.entry(k.clone()).or_insert(0) += n;
+            }
+        }
+    }
+    sum
+}
+
+#[test]
+fn the_judge_sends_the_schema_and_falls_back_once_where_it_is_refused() {
+    use std::sync::atomic::Ordering;
+    for model in [Model::Enforcing, Model::Refusing] {
+        let (url, all, with) = model_server(model);
+        let tmp = tempfile::tempdir().unwrap();
+        let extra = format!(
+            "[language]\nsentences_per_mode = 1\n[language.llm]\nbase_url = \"{url}\"\nmodel = \"tiny-model\"\napi_key_env = \"LANGSHAPE_STRUCT_KEY\"\nmax_concurrency = 1\ntimeout_s = 5\nmax_retries = 1\nbackoff_ms = 5\nrewrite = false\njudge = true\n"
+        );
+        let m = manifest(tmp.path(), "judge", &["mug"], 1, &extra);
+        let out = tmp.path().join("out");
+        let (ok, log) = run_keyed(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(ok, "{log}");
+        let st = llm_stats(&out);
+        let rows = language_rows(&out);
+        assert!(!rows.is_empty());
+        assert_eq!(st["judged"], rows.len() as u64, "{st:?}");
+        assert_eq!((st["judge_invalid"], st["judge_failed"]), (0, 0), "{st:?}");
+        assert_eq!(st["requests_sent"], all.load(Ordering::SeqCst), "{st:?}");
+        match model {
+            Model::Enforcing => {
+                assert_eq!(with.load(Ordering::SeqCst), all.load(Ordering::SeqCst));
+                // The first of the enum, as the server enforced it.
+                assert!(rows.iter().all(|r| r.judge_part.as_deref() == Some("body")));
+            }
+            _ => {
+                assert_eq!(with.load(Ordering::SeqCst), 1, "the schema is not retried");
+                assert_eq!(all.load(Ordering::SeqCst), rows.len() as u64 + 1);
+            }
+        }
+        assert!(files_containing(&out, STRUCT_KEY).is_empty());
+    }
+}

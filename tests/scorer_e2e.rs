@@ -338,7 +338,7 @@ fn train_resume_eval_and_score_on_a_one_mug_build() {
     let out = langshape(&["train-scorer", b, "--out", md, "--examples", "detcted"]);
     assert!(!out.status.success());
     assert!(
-        stdout_and_stderr(&out).contains("expected dataset or detected"),
+        stdout_and_stderr(&out).contains("[possible values: dataset, detected]"),
         "{}",
         stdout_and_stderr(&out)
     );

@@ -199,6 +199,66 @@ fn declared_categories_build_end_to_end_with_words_in_every_mode() {
 }
 
 /// Labels from 50 by category name, sizes as each entry asked, every mode for every part.
+/// A user corpus that breaks the rules three times (an upper-case synonym, a badly spaced
+/// part word, an affordance that names the object) is reported whole by one build, each
+/// violation with its file, entry and word, beside the spoon it lacks; nothing is built.
+#[test]
+fn every_violation_of_a_user_corpus_is_reported_by_one_build() {
+    let tmp = tempfile::tempdir().unwrap();
+    write_objects(&tmp.path().join("objs"));
+    let words = tmp.path().join("words");
+    write_hammer_corpus(&words);
+    for (file, from, to) in [
+        ("categories.toml", "\"mallet\"", "\"Mallet\""),
+        (
+            "affordances.toml",
+            "\"striking face\"",
+            "\"striking  face\"",
+        ),
+        (
+            "affordances.toml",
+            "\"pull out a bent nail\"",
+            "\"pull the hammer out of the toolbox\"",
+        ),
+    ] {
+        let path = words.join(file);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains(from), "{from}");
+        std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+    }
+    let m = tmp.path().join("tools.toml");
+    std::fs::write(
+        &m,
+        "[build]\nname = \"tools\"\nseed = 5\nshards = 2\n[source]\nkind = \"mesh-folder\"\nroot = \"objs\"\n\
+         [language]\ncorpus = \"words\"\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    let e = err(&[
+        "build",
+        m.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let (cats, affs) = (
+        words.join("categories.toml").display().to_string(),
+        words.join("affordances.toml").display().to_string(),
+    );
+    for want in [
+        format!("{cats}: category `hammer`: word `Mallet` must be lower case"),
+        format!("{affs}: entry (hammer, head): word `striking  face` is empty or badly spaced"),
+        format!(
+            "{affs}: entry (hammer, handle): `pull the hammer out of the toolbox` names `hammer`"
+        ),
+        "category `spoon`: is missing".to_string(),
+    ] {
+        assert!(e.contains(&want), "{want}\nnot in:\n{e}");
+    }
+    assert!(e.contains("the corpus breaks its rules in "), "{e}");
+    assert!(!out.join("objects").exists(), "nothing was built");
+}
+
 fn check_tables(out: &Path) {
     let objects = read_rows(out, "objects", langshape_schema::tables::objects_from_batch);
     let by_id: BTreeMap<&str, &langshape_schema::ObjectRecord> =

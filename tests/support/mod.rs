@@ -6,7 +6,7 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
 
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
@@ -19,6 +19,18 @@ pub fn langshape(args: &[&str]) -> Output {
         .env_remove("RUST_LOG")
         .output()
         .expect("run langshape")
+}
+
+/// Starts the binary with the given arguments and both output streams piped, for tests that
+/// act on a run in progress (kill it, watch its folder); `wait_with_output` collects them.
+pub fn spawn(args: &[&str]) -> Child {
+    Command::new(BIN)
+        .args(args)
+        .env_remove("RUST_LOG")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn langshape")
 }
 
 /// Both output streams, for messages and for greps over what the user sees.
@@ -53,6 +65,18 @@ pub fn err(args: &[&str]) -> String {
 /// are off unless `extra` sets them (they multiply the label stage's cost by K + 1; the tests
 /// of robust labels turn them on).
 pub fn manifest(dir: &Path, name: &str, cats: &[&str], shards: u32, extra: &str) -> PathBuf {
+    manifest_seeded(dir, name, cats, shards, 11, extra)
+}
+
+/// [`manifest`] with another build seed, for tests whose regression was found at that seed.
+pub fn manifest_seeded(
+    dir: &Path,
+    name: &str,
+    cats: &[&str],
+    shards: u32,
+    seed: u64,
+    extra: &str,
+) -> PathBuf {
     let list: Vec<String> = cats.iter().map(|c| format!("\"{c}\"")).collect();
     let robust = if extra.contains("[grasp_label.robust]") {
         ""
@@ -60,7 +84,7 @@ pub fn manifest(dir: &Path, name: &str, cats: &[&str], shards: u32, extra: &str)
         "\n[grasp_label.robust]\ntrials = 0\n"
     };
     let text = format!(
-        "[build]\nname = \"{name}\"\nseed = 11\nshards = {shards}\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [{}]\n{extra}\n{robust}",
+        "[build]\nname = \"{name}\"\nseed = {seed}\nshards = {shards}\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [{}]\n{extra}\n{robust}",
         list.join(", ")
     );
     let p = dir.join(format!("{name}.toml"));
@@ -68,20 +92,25 @@ pub fn manifest(dir: &Path, name: &str, cats: &[&str], shards: u32, extra: &str)
     p
 }
 
-/// Every file of a build outside `_state/`, by relative path.
-pub fn output_files(root: &Path) -> BTreeMap<String, Vec<u8>> {
-    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
-        for e in std::fs::read_dir(dir).unwrap() {
-            let e = e.unwrap();
+/// Every file under `root` (anything that is not a folder), by path relative to `root`
+/// (`/`-separated). A folder that cannot be read adds nothing and a file that vanishes is
+/// simply absent, because a build running beside the caller deletes and renames files at any
+/// moment (the crash-resume test walks builds in progress); callers that need `root` to exist
+/// assert it.
+pub fn files_under(root: &Path) -> BTreeMap<String, PathBuf> {
+    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<String, PathBuf>) {
+        let Ok(rd) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in rd.flatten() {
             let p = e.path();
-            let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
-            if rel == "_state" {
-                continue;
-            }
-            if e.file_type().unwrap().is_dir() {
-                walk(root, &p, out);
-            } else {
-                out.insert(rel, std::fs::read(&p).unwrap());
+            match e.file_type() {
+                Ok(t) if t.is_dir() => walk(root, &p, out),
+                Ok(_) => {
+                    let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+                    out.insert(rel, p);
+                }
+                Err(_) => {}
             }
         }
     }
@@ -90,20 +119,43 @@ pub fn output_files(root: &Path) -> BTreeMap<String, Vec<u8>> {
     out
 }
 
-/// The two builds hold the same files with the same bytes (outside `_state/`).
+/// Every file of a build outside `_state/`, by relative path, with its bytes.
+pub fn output_files(root: &Path) -> BTreeMap<String, Vec<u8>> {
+    assert!(root.is_dir(), "{} is not a folder", root.display());
+    files_under(root)
+        .into_iter()
+        .filter(|(rel, _)| rel != "_state" && !rel.starts_with("_state/"))
+        .map(|(rel, p)| {
+            let bytes = std::fs::read(&p).unwrap_or_else(|e| panic!("read {rel}: {e}"));
+            (rel, bytes)
+        })
+        .collect()
+}
+
+/// The two builds hold the same files with the same bytes (outside `_state/`); a difference
+/// is reported at its first byte, with the text around it.
 pub fn assert_same_outputs(a: &Path, b: &Path) {
     let fa = output_files(a);
     let fb = output_files(b);
     let ka: Vec<&String> = fa.keys().collect();
     let kb: Vec<&String> = fb.keys().collect();
     assert_eq!(ka, kb, "different file sets");
-    for (k, v) in &fa {
-        assert!(
-            v == &fb[k],
-            "{k} differs between {} and {}",
-            a.display(),
-            b.display()
-        );
+    for (k, x) in &fa {
+        let y = &fb[k];
+        if x != y {
+            let at = x.iter().zip(y).take_while(|(p, q)| p == q).count();
+            let around = |v: &[u8]| {
+                String::from_utf8_lossy(&v[at.saturating_sub(300)..(at + 300).min(v.len())])
+                    .into_owned()
+            };
+            panic!(
+                "{k} differs between {} and {} at byte {at}:\n{}\n---\n{}",
+                a.display(),
+                b.display(),
+                around(x),
+                around(y)
+            );
+        }
     }
     assert!(fa.keys().any(|k| k.starts_with("clouds/")));
     assert!(fa.contains_key("dataset.json"));
@@ -255,15 +307,20 @@ pub fn fake_llm_server(
     (url, count)
 }
 
-/// Runs `langshape build MANIFEST --out OUT --quiet` and asserts it finished without a panic.
-pub fn build_ok(manifest: &Path, out: &Path) {
-    let r = langshape(&[
+/// Runs `langshape build MANIFEST --out OUT --quiet`, whatever its outcome.
+pub fn build(manifest: &Path, out: &Path) -> Output {
+    langshape(&[
         "build",
         manifest.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
         "--quiet",
-    ]);
+    ])
+}
+
+/// Runs `langshape build MANIFEST --out OUT --quiet` and asserts it finished without a panic.
+pub fn build_ok(manifest: &Path, out: &Path) {
+    let r = build(manifest, out);
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(r.status.success(), "{stderr}");
@@ -312,6 +369,18 @@ pub fn stage_runs(report: &str) -> BTreeMap<String, String> {
         .collect()
 }
 
+/// The sum of a build report's "run" column: the shards this run computed (the rows between
+/// the `stage` header and the `objects in the source` line).
+pub fn shards_run(report: &str) -> u64 {
+    report
+        .lines()
+        .skip_while(|l| !l.starts_with("stage "))
+        .skip(1)
+        .take_while(|l| !l.contains("objects in the source"))
+        .map(|l| l.split_whitespace().nth(1).unwrap().parse::<u64>().unwrap())
+        .sum()
+}
+
 /// Six categories that cover handles, blades, legs, flat tops, straps and hinges: the small
 /// builds of the end-to-end tests.
 pub const SMALL: &[&str] = &["mug", "knife", "chair", "table", "bag", "laptop"];
@@ -319,23 +388,17 @@ pub const SMALL: &[&str] = &["mug", "knife", "chair", "table", "bag", "laptop"];
 /// Every file under `root` whose bytes contain `needle` (Parquet pages are zstd-compressed,
 /// so the Parquet files are also searched after decoding every string column).
 pub fn files_containing(root: &Path, needle: &str) -> Vec<PathBuf> {
+    // A missing folder would make "no file contains the secret" pass without looking.
+    assert!(root.is_dir(), "{} is not a folder", root.display());
     let mut hits = Vec::new();
-    let mut stack = vec![root.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap().flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-                continue;
-            }
-            let bytes = std::fs::read(&p).unwrap();
-            let mut text = String::from_utf8_lossy(&bytes).into_owned();
-            if p.extension().is_some_and(|x| x == "parquet") {
-                text += &parquet_text(&p);
-            }
-            if text.contains(needle) {
-                hits.push(p);
-            }
+    for p in files_under(root).into_values() {
+        let bytes = std::fs::read(&p).unwrap();
+        let mut text = String::from_utf8_lossy(&bytes).into_owned();
+        if p.extension().is_some_and(|x| x == "parquet") {
+            text += &parquet_text(&p);
+        }
+        if text.contains(needle) {
+            hits.push(p);
         }
     }
     hits

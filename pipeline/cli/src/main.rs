@@ -32,9 +32,26 @@ fn main() -> ExitCode {
         .init();
     match cli.command.run() {
         Ok(code) => code,
+        // A closed stdout (`langshape status DIR | head`) is the reader being done.
+        Err(e) if stdout_closed(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
     }
+}
+
+/// Whether a command stopped because its stdout was closed ([`outln!`]'s broken pipe), as
+/// the error itself or inside the dataset application's error.
+///
+/// [`outln!`]: langshape_dataset::outln
+fn stdout_closed(e: &anyhow::Error) -> bool {
+    use langshape_dataset::{DatasetError, StdoutClosed};
+    e.chain().any(|c| {
+        c.is::<StdoutClosed>()
+            || matches!(
+                c.downcast_ref::<DatasetError>(),
+                Some(DatasetError::StdoutClosed(_))
+            )
+    })
 }

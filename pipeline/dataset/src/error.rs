@@ -37,6 +37,10 @@ pub enum DatasetError {
     /// The manifest is unreadable or invalid.
     #[error(transparent)]
     Manifest(#[from] crate::manifest::ManifestError),
+    /// Stdout was closed by its reader while a command printed (not a failure: the CLI ends
+    /// quietly with status 0).
+    #[error(transparent)]
+    StdoutClosed(#[from] crate::output::StdoutClosed),
     /// The request does not fit the build (the message says what to do).
     #[error("{0}")]
     Incomplete(String),

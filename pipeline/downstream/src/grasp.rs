@@ -382,8 +382,8 @@ pub(crate) fn write_preview(
     Ok(())
 }
 
-/// Print the grasp report.
-pub fn print_grasp(r: &GraspReport) {
+/// Print the grasp report; a closed stdout stops it.
+pub fn print_grasp(r: &GraspReport) -> Result<(), langshape_dataset::StdoutClosed> {
     langshape_dataset::outln!(
         "cloud: {} observation {} ({} points)",
         r.object_id,
@@ -462,4 +462,5 @@ pub fn print_grasp(r: &GraspReport) {
             langshape_dataset::outln!("  cloud_from_grasp (row-major 4x4) [{}]", m.join(", "));
         }
     }
+    Ok(())
 }

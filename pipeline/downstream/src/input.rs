@@ -6,6 +6,8 @@ use anyhow::Result;
 use anyhow::bail;
 use candle_core::Device;
 use langshape_dataset::reader::Dataset;
+
+use crate::sections::DownstreamManifest;
 use langshape_geometry::Rng;
 use langshape_geometry::gripper::GripperConfig;
 use langshape_grounding::SentenceEncoder;
@@ -150,17 +152,18 @@ pub(crate) fn best_or_self(dir: &Path, meta_file: &str) -> PathBuf {
 }
 
 /// A downstream command's INPUT: a build folder (its recorded manifest; `data` defaults to
-/// it) or a manifest (the build folder is `data`, default `build/<build.name>`).
+/// it) or a manifest (the build folder is `data`, default `build/<build.name>`), with its
+/// downstream sections typed and checked.
 pub fn manifest_and_data(
     input: &Path,
     data: Option<PathBuf>,
-) -> Result<(langshape_dataset::manifest::Manifest, PathBuf)> {
+) -> Result<(DownstreamManifest, PathBuf)> {
     if input.is_dir() {
-        let manifest = open(input)?.manifest().clone();
+        let manifest = DownstreamManifest::of_build(&open(input)?)?;
         Ok((manifest, data.unwrap_or_else(|| input.to_path_buf())))
     } else {
-        let manifest = langshape_dataset::manifest::Manifest::load(input)?;
-        let data = data.unwrap_or_else(|| Path::new("build").join(&manifest.build.name));
+        let manifest = DownstreamManifest::load(input)?;
+        let data = data.unwrap_or_else(|| Path::new("build").join(&manifest.dataset.build.name));
         Ok((manifest, data))
     }
 }

@@ -7,9 +7,10 @@
 //! * [`grasp`]: `grasp`, part-aware detection on one cloud;
 //! * [`benchmark`]: `benchmark-grasping`, the paper's Table IV in MuJoCo;
 //! * [`agreement`]: `label-agreement`, the build's grasps re-executed in a second setup;
-//! * below them: [`input`] (what every command is given), [`scoring`] (the scorers and
-//!   grounders the detector plugs in), [`sim`] (executing grasps in MuJoCo) and
-//!   [`detected`] (the detector's candidates as scorer examples).
+//! * below them: [`input`] (what every command is given), [`sections`] (the manifest's
+//!   downstream sections, typed here), [`scoring`] (the scorers and grounders the detector
+//!   plugs in), [`sim`] (executing grasps in MuJoCo) and [`detected`] (the detector's
+//!   candidates as scorer examples).
 
 #![warn(missing_docs)]
 
@@ -22,4 +23,5 @@ pub mod grounding;
 pub mod input;
 pub mod scorer;
 pub mod scoring;
+pub mod sections;
 pub mod sim;

@@ -185,12 +185,15 @@ pub fn detect_in_use(
     build: Option<&Path>,
 ) -> Result<(DetectParams, &'static str)> {
     if let Some(path) = detect_manifest {
-        let m = langshape_dataset::manifest::Manifest::load(path)
+        let m = crate::sections::DownstreamManifest::load(path)
             .with_context(|| format!("--detect {}", path.display()))?;
         return Ok((m.grasp_detect, "--detect"));
     }
     Ok(match build.and_then(|d| crate::input::open(d).ok()) {
-        Some(d) => (d.manifest().grasp_detect.clone(), "the build"),
+        Some(d) => (
+            crate::sections::DownstreamManifest::of_build(&d)?.grasp_detect,
+            "the build",
+        ),
         None => (DetectParams::default(), "the defaults"),
     })
 }

@@ -1,10 +1,6 @@
-//! Gives this package's tests and binaries an rpath to the libmujoco that scripts/setup.sh
-//! unpacks into `.tools/mujoco/lib`: cargo adds no library path at run time.
+//! Gives this package's tests (the physics tests run MuJoCo) an rpath to libmujoco; the one
+//! implementation is `langshape-mujoco-rpath`.
 
 fn main() {
-    let manifest = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".to_string());
-    let dir = std::path::Path::new(&manifest).join("../../../.tools/mujoco/lib");
-    let dir = dir.canonicalize().unwrap_or(dir);
-    println!("cargo::rustc-link-arg=-Wl,-rpath,{}", dir.display());
-    println!("cargo::rerun-if-changed=build.rs");
+    langshape_mujoco_rpath::emit();
 }

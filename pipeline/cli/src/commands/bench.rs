@@ -1,4 +1,5 @@
-//! `langshape bench`: without MANIFEST: time the per-object stages on procedural objects, one core. With
+//! `langshape bench`: per-stage timings on procedural objects, or end-to-end builds of a
+//! manifest at several thread counts with throughput and peak memory.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -10,31 +11,39 @@ pub struct Args {
     pub manifest: Option<PathBuf>,
     /// With MANIFEST: thread counts to build with (comma-separated; scaling is relative
     /// to the first).
-    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "1,2",
+        value_name = "N,..."
+    )]
     pub threads: Vec<usize>,
     /// With MANIFEST: skip the 2x-objects build that checks peak memory.
     #[arg(long)]
     pub no_memory_check: bool,
     /// With MANIFEST: also write the figures as JSON to this file.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
     /// With MANIFEST: keep the build folders here instead of a removed temp folder.
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub keep: Option<PathBuf>,
     /// Internal: run one benchmark configuration into this folder and print its figures.
     #[arg(long, hide = true)]
     pub child_out: Option<PathBuf>,
+    /// Internal: the child's worker threads.
     #[arg(long, hide = true, default_value_t = 1)]
     pub child_threads: usize,
+    /// Internal: the child's objects as a multiple of the manifest's.
     #[arg(long, hide = true, default_value_t = 1)]
     pub child_scale: u32,
-    /// Objects per category.
-    #[arg(long, default_value_t = 2)]
+    /// Without MANIFEST: procedural objects per category.
+    #[arg(long, default_value_t = 2, value_name = "N")]
     pub per_category: u32,
+    /// Without MANIFEST: seed of the procedural objects.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
-    /// Repeat each measurement and keep the fastest run.
-    #[arg(long, default_value_t = 3)]
+    /// Without MANIFEST: repeat each measurement and keep the fastest run.
+    #[arg(long, default_value_t = 3, value_name = "N")]
     pub repeats: u32,
 }
 
@@ -71,7 +80,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 memory_check: !no_memory_check,
                 keep,
             })?;
-            throughput::print(&report);
+            throughput::print(&report)?;
             if let Some(path) = json {
                 throughput::write_json(&report, &path)?;
                 langshape_dataset::outln!("figures written to {}", path.display());

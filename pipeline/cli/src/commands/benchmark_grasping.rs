@@ -1,7 +1,10 @@
-//! `langshape benchmark-grasping`: the paper's simulation benchmark (Table IV) on a finished build: for each instruction
+//! `langshape benchmark-grasping`: the paper's simulation benchmark (Table IV) on a finished
+//! build: detection per instruction with the grounded or ORACLE region, executed in MuJoCo.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+use super::values::{ModeArg, ObservationArg, SamplerArg, SplitArg, SplitModeArg};
 
 /// The arguments of `langshape benchmark-grasping`.
 #[derive(clap::Args)]
@@ -10,49 +13,54 @@ pub struct Args {
     /// build folder (with dataset.json); [grasp_detect] comes from it.
     pub input: PathBuf,
     /// The build folder when INPUT is a manifest.
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub data: Option<PathBuf>,
-    /// part_wise or object_wise.
-    #[arg(long, default_value = "part_wise")]
-    pub split_mode: String,
-    /// train, val or test.
-    #[arg(long, default_value = "test")]
-    pub split: String,
+    /// Which split the instructions come from.
+    #[arg(long, value_enum, default_value_t = SplitModeArg::PartWise)]
+    pub split_mode: SplitModeArg,
+    /// The set of the split whose instructions are benchmarked.
+    #[arg(long, value_enum, default_value_t = SplitArg::Test)]
+    pub split: SplitArg,
     /// Language mode of the rows without one_best_part.
-    #[arg(long, default_value = "part_object_fragment")]
-    pub mode: String,
-    /// At most this many instructions per set (mode / one_best_part), seeded order.
-    #[arg(long)]
+    #[arg(long, value_enum, default_value_t = ModeArg::PartObjectFragment)]
+    pub mode: ModeArg,
+    /// At most this many instructions per set (mode / one_best_part), in seeded order
+    /// (default: all).
+    #[arg(long, value_name = "N")]
     pub max_instructions: Option<usize>,
-    /// partial (one camera view), placement (the views of one placement merged) or full
-    /// (the full 10,000-point cloud).
-    #[arg(long, default_value = "partial")]
-    pub observation: String,
-    /// A grounding checkpoint folder; default: the ORACLE region.
-    #[arg(long)]
+    /// The cloud each instruction is detected on.
+    #[arg(long, value_enum, default_value_t = ObservationArg::Partial)]
+    pub observation: ObservationArg,
+    /// A grounding checkpoint folder (train-grounding); default: the ORACLE region (the
+    /// view's ground-truth labels of the instructed part).
+    #[arg(long, value_name = "DIR")]
     pub grounding: Option<PathBuf>,
     /// With --grounding: the model's probability a point must exceed to be in the
     /// region (0.5 is the model's own cut; higher keeps only its confident core, which
     /// puts fewer contacts on a neighbouring part at the cost of fewer candidates).
-    #[arg(long, default_value_t = langshape_downstream::scoring::DEFAULT_REGION_THRESHOLD)]
+    #[arg(
+        long,
+        default_value_t = langshape_downstream::scoring::DEFAULT_REGION_THRESHOLD,
+        value_name = "P"
+    )]
     pub region_threshold: f32,
-    /// A grasp scorer checkpoint folder, or `quality` (the default until one is wired).
-    #[arg(long)]
+    /// A grasp scorer checkpoint folder (train-scorer), or `quality` (rank by antipodal
+    /// quality, the default).
+    #[arg(long, value_name = "DIR|quality")]
     pub scorer: Option<PathBuf>,
-    /// closing_region (GPD-style, works on one partial view) or antipodal (the far
-    /// contact must be observed: merged or full clouds); default: the build manifest's
-    /// grasp_detect.sampler (closing_region).
-    #[arg(long)]
-    pub sampler: Option<String>,
-    /// Default: the build's seed.
+    /// The candidate generator; default: the build manifest's grasp_detect.sampler
+    /// (closing_region).
+    #[arg(long, value_enum)]
+    pub sampler: Option<SamplerArg>,
+    /// Seed of the instruction order and the sampling (default: the build's seed).
     #[arg(long)]
     pub seed: Option<u64>,
     /// Run the trials of a view's grasps without the view's table (the labels' scene:
     /// gravity -y, nothing under the object).
     #[arg(long)]
     pub no_sim_table: bool,
-    /// Also write the table and every instruction's outcome as JSON here.
-    #[arg(long)]
+    /// Also write the table and every instruction's outcome as JSON to this file.
+    #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
 }
 
@@ -77,16 +85,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (manifest, dir) = langshape_downstream::input::manifest_and_data(&input, data)?;
     let mut detect = manifest.grasp_detect;
     if let Some(s) = sampler {
-        detect.sampler = s.parse().map_err(anyhow::Error::msg)?;
+        detect.sampler = s.into();
     }
     let r = langshape_downstream::benchmark::benchmark(
         &langshape_downstream::benchmark::BenchOptions {
             dir,
-            split_mode: split_mode.parse()?,
-            split,
-            mode,
+            split_mode: split_mode.library(),
+            split: split.as_str().to_string(),
+            mode: mode.as_str().to_string(),
             max_instructions,
-            observation: observation.parse()?,
+            observation: observation.into(),
             grounding,
             region_threshold,
             scorer,
@@ -95,7 +103,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             sim_table: !no_sim_table,
         },
     )?;
-    langshape_downstream::benchmark::print_table(&r);
+    langshape_downstream::benchmark::print_table(&r)?;
     if let Some(path) = json {
         langshape_downstream::benchmark::write_json(&r, &path)?;
         langshape_dataset::outln!("written: {}", path.display());

@@ -1,4 +1,5 @@
-//! `langshape build`: run (or resume) a build: every stage over every shard, skipping committed shards.
+//! `langshape build`: run (or resume) a build: every stage over every shard, skipping
+//! committed shards.
 
 use anyhow::Context;
 use std::path::PathBuf;
@@ -10,10 +11,10 @@ pub struct Args {
     /// The build manifest (TOML), e.g. manifests/tiny.toml.
     pub manifest: PathBuf,
     /// Output folder (created if missing).
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
-    /// Worker threads (default: all cores). Output bytes do not depend on it.
-    #[arg(long)]
+    /// Worker threads (default: all cores); the output bytes do not depend on it.
+    #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
     /// This worker's rank, for a build split over N machines sharing one --out folder
     /// (default: $SLURM_ARRAY_TASK_ID or $JOB_COMPLETION_INDEX, else 0).
@@ -21,7 +22,7 @@ pub struct Args {
     pub rank: Option<u32>,
     /// Number of workers; each takes shards i with i % N == rank. Run `finalize` after all
     /// (default: $SLURM_ARRAY_TASK_COUNT or $LANGSHAPE_WORLD_SIZE, else 1).
-    #[arg(long)]
+    #[arg(long, value_name = "N")]
     pub world_size: Option<u32>,
     /// No progress bars, only errors and the summary.
     #[arg(long, short)]
@@ -50,6 +51,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         dry_run,
         verify,
     } = args;
+    // The dataset application keeps the downstream sections untyped; check them before work.
+    langshape_downstream::sections::DownstreamManifest::check_sections(&manifest)?;
     if dry_run {
         langshape_dataset::steps::language::dry_run(&manifest, &out)?;
         return Ok(ExitCode::SUCCESS);

@@ -11,7 +11,7 @@ pub struct Args {
     pub manifest: PathBuf,
     /// The corpus folder to append the drafts to (default: the manifest's [language]
     /// corpus, else corpus/ beside the manifest).
-    #[arg(long)]
+    #[arg(long, value_name = "FOLDER")]
     pub out: Option<PathBuf>,
 }
 
@@ -25,22 +25,35 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         );
         return Ok(ExitCode::SUCCESS);
     }
-    langshape_dataset::outln!(
-        "{} entries were missing; {} drafted into {out} ({} answers from the cache)",
-        r.missing_before,
-        r.drafted,
-        r.cache_hits
-    );
+    if r.drafted == 0 {
+        // Nothing was written: telling the user to review drafts would send them looking for
+        // files that are not there. Say why instead, one line per entry.
+        langshape_dataset::outln!(
+            "{} entries were missing; nothing was drafted ({} answers from the cache), no corpus file in {out} changed:",
+            r.missing_before,
+            r.cache_hits
+        );
+    } else {
+        langshape_dataset::outln!(
+            "{} entries were missing; {} drafted into {out} ({} answers from the cache)",
+            r.missing_before,
+            r.drafted,
+            r.cache_hits
+        );
+    }
     for (entry, why) in &r.rejected {
         langshape_dataset::outln!("  not drafted: {entry}: {why}; write it by hand");
     }
-    langshape_dataset::outln!(
-        "review the drafts in {out}/categories.toml and {out}/affordances.toml before you commit them"
-    );
-    if !r.manifest_names_out {
+    if r.drafted > 0 {
         langshape_dataset::outln!(
-            "then point the manifest at the folder: [language] corpus = \"{out}\""
+            "review the drafts ({} entries) in {out}/categories.toml and {out}/affordances.toml before you commit them",
+            r.drafted
         );
+        if !r.manifest_names_out {
+            langshape_dataset::outln!(
+                "then point the manifest at the folder: [language] corpus = \"{out}\""
+            );
+        }
     }
     if r.missing_after > 0 {
         langshape_dataset::outln!("{} entries are still missing", r.missing_after);

@@ -1,4 +1,5 @@
-//! `langshape finalize`: check that every stage is complete and write dataset.json (after multi-rank builds).
+//! `langshape finalize`: check that every stage is complete and write dataset.json (after
+//! multi-rank builds).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -6,6 +7,7 @@ use std::process::ExitCode;
 /// The arguments of `langshape finalize`.
 #[derive(clap::Args)]
 pub struct Args {
+    /// The build folder every rank wrote into (their shared --out).
     pub dir: PathBuf,
 }
 

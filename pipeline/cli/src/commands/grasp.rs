@@ -1,53 +1,64 @@
-//! `langshape grasp`: detect a grasp on one cloud: ground the query's region, sample candidates on the
+//! `langshape grasp`: detect a grasp on one cloud: ground the query's region, sample
+//! candidates on the observed cloud, score and select one, print its pose, width and score.
 
 use anyhow::Context;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use super::values::SamplerArg;
+
 /// The arguments of `langshape grasp`.
 #[derive(clap::Args)]
 pub struct Args {
     /// A build's clouds/shard-*.parquet (with --row), or a .ply / .npy cloud (metres).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub cloud: PathBuf,
     /// Row of the file (0-based; a build's object has 13 rows: 0 full, 1-12 partial).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_name = "N")]
     pub row: usize,
+    /// The instruction, e.g. "grasp the mug by its handle"; default: the whole cloud
+    /// (global sampling).
     #[arg(long)]
     pub query: Option<String>,
-    /// A grounding checkpoint folder (train-grounding); default: the ORACLE region.
-    #[arg(long)]
+    /// A grounding checkpoint folder (train-grounding); default: the ORACLE region (a
+    /// clouds row's ground-truth labels of the part the query names).
+    #[arg(long, value_name = "DIR")]
     pub grounding: Option<PathBuf>,
     /// With --grounding: the model's probability a point must exceed to be in the
     /// region (0.5 is the model's own cut; higher keeps only its confident core, which
     /// puts fewer contacts on a neighbouring part at the cost of fewer candidates).
-    #[arg(long, default_value_t = langshape_downstream::scoring::DEFAULT_REGION_THRESHOLD)]
+    #[arg(
+        long,
+        default_value_t = langshape_downstream::scoring::DEFAULT_REGION_THRESHOLD,
+        value_name = "P"
+    )]
     pub region_threshold: f32,
-    /// A grasp scorer checkpoint folder, or `quality`; default: random selection.
-    #[arg(long)]
+    /// A grasp scorer checkpoint folder (train-scorer), or `quality` (rank by antipodal
+    /// quality); default: a random candidate.
+    #[arg(long, value_name = "DIR|quality")]
     pub scorer: Option<PathBuf>,
     /// Also draw the cloud and the chosen grasp into this PNG (build clouds only).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub preview: Option<PathBuf>,
     /// The sensor's position X,Y,Z in the cloud's frame (metres): normals face it and
     /// approaches come from its side. Default: a clouds row's camera; else normals face
     /// away from the cloud's centroid.
-    #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_point, allow_hyphen_values = true, value_name = "X,Y,Z")]
     pub viewpoint: Option<[f64; 3]>,
     /// Sample with this manifest's [grasp_detect] (the one the scorer was trained
     /// under, e.g. manifests/grounding-occluded.toml) instead of the build's (a clouds
     /// row) or the defaults (a PLY / NPY file).
     #[arg(long, value_name = "MANIFEST")]
     pub detect: Option<PathBuf>,
-    /// closing_region (GPD-style, works on one partial view) or antipodal (the far
-    /// contact must be observed: merged or full clouds); default: the [grasp_detect]
-    /// sampler in use (closing_region).
-    #[arg(long)]
-    pub sampler: Option<String>,
+    /// The candidate generator; default: the [grasp_detect] sampler in use
+    /// (closing_region).
+    #[arg(long, value_enum)]
+    pub sampler: Option<SamplerArg>,
+    /// Seed of the candidate sampling and the random selection.
     #[arg(long, default_value_t = 2026)]
     pub seed: u64,
-    /// Also write the result as JSON here.
-    #[arg(long)]
+    /// Also write the result as JSON to this file.
+    #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
 }
 
@@ -77,12 +88,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         preview: preview.clone(),
         seed,
         detect_manifest: detect,
-        sampler: sampler
-            .map(|s| s.parse().map_err(anyhow::Error::msg))
-            .transpose()?,
+        sampler: sampler.map(Into::into),
         viewpoint_m: viewpoint,
     })?;
-    langshape_downstream::grasp::print_grasp(&r);
+    langshape_downstream::grasp::print_grasp(&r)?;
     if let (Some(p), Some(_)) = (&preview, &r.best) {
         langshape_dataset::outln!("preview: {}", p.display());
     }

@@ -1,4 +1,5 @@
-//! `langshape ground`: find the points of the part an instruction asks for in a cloud, with a trained model.
+//! `langshape ground`: find the points of the part an instruction asks for in a cloud, with
+//! a trained grounding model.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -9,30 +10,30 @@ pub struct Args {
     /// The cloud, by extension: .ply (ascii or binary_little_endian; the vertex
     /// element's x, y, z), .npy (float32 or float64, shape (N, 3), or (N, C>=3) with
     /// x, y, z first), or a build's clouds/shard-*.parquet with --row. Metres, any frame.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub cloud: PathBuf,
     /// The instruction, e.g. "pour with the mug, hold its handle".
     #[arg(long)]
     pub query: String,
     /// A checkpoint folder from `langshape train-grounding` (checkpoint.json,
     /// model.safetensors).
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub model: PathBuf,
     /// The frozen sentence encoder's folder (config.json, tokenizer.json,
     /// model.safetensors); default: all-MiniLM-L6-v2 from .tools/venv.
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub encoder: Option<PathBuf>,
     /// With a .parquet clouds table: the row (cloud) to ground in, from 0.
-    #[arg(long)]
+    #[arg(long, value_name = "N")]
     pub row: Option<usize>,
     /// Write the result: .json (mask, probabilities, region) or .npy (probabilities).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
-    /// Draw the result as a PNG.
-    #[arg(long)]
+    /// Draw the result as a PNG (1024x848 pixels).
+    #[arg(long, value_name = "FILE")]
     pub preview: Option<PathBuf>,
-    /// A point is grounded when its probability is above this.
-    #[arg(long, default_value_t = 0.5)]
+    /// A point is grounded when its probability is above this (0-1).
+    #[arg(long, default_value_t = 0.5, value_name = "P")]
     pub threshold: f32,
     /// Seed of the point sample the model sees.
     #[arg(long, default_value_t = 2026)]

@@ -1,4 +1,5 @@
-//! `langshape k8s`: write a Kubernetes Indexed Job of N build pods plus the finalize Job (YAML, to stdout
+//! `langshape k8s`: write a Kubernetes Indexed Job of N build pods plus the finalize Job, as
+//! YAML to stdout or a file.
 
 use anyhow::Context;
 use std::path::PathBuf;
@@ -10,10 +11,10 @@ pub struct Args {
     /// The build manifest (TOML); embedded in the YAML as a ConfigMap.
     pub manifest: PathBuf,
     /// The build folder as the pods see it, on the shared volume (absolute).
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub out: String,
     /// Pods (ranks); at most the manifest's build.shards.
-    #[arg(long)]
+    #[arg(long, value_name = "N")]
     pub workers: u32,
     /// Container image holding the langshape binary.
     #[arg(long, default_value = "langshape:latest")]
@@ -34,7 +35,7 @@ pub struct Args {
     #[arg(long)]
     pub memory: Option<String>,
     /// Write the YAML to this file instead of stdout.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub write: Option<PathBuf>,
 }
 

@@ -32,8 +32,8 @@ pub struct Args {
     /// Only the first N objects (by id) of each category.
     #[arg(long, value_name = "N")]
     pub per_category: Option<usize>,
-    /// Also write the report as JSON here.
-    #[arg(long)]
+    /// Also write the report as JSON to this file.
+    #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
 }
 

@@ -16,6 +16,7 @@ pub mod grasp;
 pub mod ground;
 pub mod k8s;
 pub mod label_agreement;
+pub mod manifest;
 pub mod plan;
 pub mod preview;
 pub mod slurm;
@@ -24,6 +25,7 @@ pub mod status;
 pub mod train_grounding;
 pub mod train_scorer;
 pub mod validate;
+pub mod values;
 
 /// Every subcommand.
 #[derive(Subcommand)]
@@ -55,12 +57,13 @@ pub enum Command {
     /// the build is validated again: the result is byte-identical to an undamaged build.
     Validate(validate::Args),
     /// Write (and with --submit, submit) a Slurm job array of N build ranks plus the
-    /// dependent finalize job, into DIR/_state/slurm/.
+    /// dependent finalize job, into the --out folder's _state/slurm/.
     Slurm(slurm::Args),
     /// Write a Kubernetes Indexed Job of N build pods plus the finalize Job (YAML, to stdout
     /// or --write FILE); apply with `kubectl apply -f`.
     K8s(k8s::Args),
-    /// Work with sources.
+    /// Work with sources: `source generate` writes the embedded procedural source (ShapeNet
+    /// layouts) to a folder.
     Source(source::Args),
     /// Have the LLM of [language.llm] draft the corpus entries a build lacks (the words of
     /// categories a mesh folder declares): synonyms, the best part, affordances, intentions.
@@ -83,14 +86,9 @@ pub enum Command {
     /// Example:  langshape preview build/tiny --object mug --view 5 --out build/mug.png
     #[command(verbatim_doc_comment)]
     Preview(preview::Args),
-    /// Train the 3D part language grounding model (PointNet++ + frozen all-MiniLM-L6-v2 +
-    /// fusion, BCE, Adam) on a finished build's train split; checkpoints into --out after
-    /// every epoch and resumes from it.
-    ///
-    /// Example:  langshape train-grounding build/tiny --out build/grounding --epochs 2
-    #[command(verbatim_doc_comment)]
-    /// Train a 3D part language grounding model (the paper's LangPartGPD, or the
-    /// Zero-grounding / Scratch-grounding baselines) on a finished build.
+    /// Train a 3D part language grounding model (the paper's LangPartGPD: PointNet++ +
+    /// frozen all-MiniLM-L6-v2 + fusion, BCE, Adam; or the Zero-grounding /
+    /// Scratch-grounding baselines) on a finished build's train split.
     ///
     /// INPUT is a manifest with a `[grounding]` section (e.g. manifests/grounding.toml; the
     /// build folder is --data, default build/<build.name>) or a build folder (its recorded
@@ -98,7 +96,9 @@ pub enum Command {
     /// is checkpointed into --out after every epoch (rerun the same command to resume), the
     /// epoch with the best validation Part avg IoU into --out/best.
     ///
-    /// Example: langshape train-grounding manifests/grounding.toml --method scratch --split-mode object_wise
+    /// Examples: langshape train-grounding build/tiny --out build/grounding --epochs 2
+    ///           langshape train-grounding manifests/grounding.toml --method scratch --split-mode object_wise
+    #[command(verbatim_doc_comment)]
     TrainGrounding(train_grounding::Args),
     /// The paper's grounding metrics (Accuracy, Part / Object / Instance avg IoU) of trained
     /// models on a build, laid out like the paper's Table I, II or III.
@@ -107,7 +107,7 @@ pub enum Command {
     /// it was trained on. Table I: its own language modes; Table II: every language mode
     /// separately; Table III: the compositional subset with its two part columns.
     ///
-    /// Example: langshape eval build/grounding --model M1 --model M2 --table I --paper
+    /// Example: langshape eval build/tiny --model build/grounding --model build/zero --paper
     Eval(eval::Args),
     /// Find the points of the part an instruction asks for in a cloud, with a trained model.
     ///
@@ -148,7 +148,7 @@ pub enum Command {
     /// Settings come from the manifest's [grasp_score] section (the paper's defaults: 60
     /// epochs, batch 64, lr 5e-3, PointNet); the flags below override them.
     ///
-    /// Example:  langshape train-scorer build/tiny --out build/scorer --epochs 5
+    /// Examples: langshape train-scorer build/tiny --out build/scorer --epochs 5
     ///           langshape train-scorer manifests/tiny.toml      (build/tiny, out build/tiny-models/scorer-part_wise)
     #[command(verbatim_doc_comment)]
     TrainScorer(train_scorer::Args),
@@ -182,13 +182,20 @@ pub enum Command {
     BenchmarkGrasping(benchmark_grasping::Args),
     /// Re-execute a build's grasps in a second MuJoCo setup and compare the labels: on a
     /// table under the object (instead of the labels' support force), for the grasps whose
-    /// hand clears it, or closed by a user MJCF gripper (e.g. the Menagerie Robotiq 2F-85) instead of the
-    /// default jaw. Prints success in both, the share alike and Cohen's kappa, per category.
+    /// hand clears it, or closed by a user MJCF gripper (e.g. the Menagerie Robotiq 2F-85)
+    /// instead of the default jaw. Prints success in both, the share alike and Cohen's
+    /// kappa, per category.
     ///
     /// Examples: langshape label-agreement build/tiny --setup table
     ///           langshape label-agreement build/tiny --setup gripper --gripper-toml 2f85.toml
     #[command(verbatim_doc_comment)]
     LabelAgreement(label_agreement::Args),
+    /// Print the manifest reference: every key of every section with its default, unit and
+    /// meaning, generated from the code (manifests/full.toml is this output).
+    ///
+    /// Example:  langshape manifest --defaults > my.toml
+    #[command(verbatim_doc_comment)]
+    Manifest(manifest::Args),
     /// Without MANIFEST: time the per-object stages on procedural objects, one core. With
     /// MANIFEST (e.g. manifests/bench.toml): build it end to end in a temporary folder at
     /// each --threads count and at 2x the objects, and print per stage objects per minute,
@@ -218,6 +225,7 @@ impl Command {
             Command::Grasp(a) => grasp::run(a),
             Command::BenchmarkGrasping(a) => benchmark_grasping::run(a),
             Command::LabelAgreement(a) => label_agreement::run(a),
+            Command::Manifest(a) => manifest::run(a),
             Command::Bench(a) => bench::run(a),
         }
     }

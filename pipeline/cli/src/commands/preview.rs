@@ -1,7 +1,10 @@
-//! `langshape preview`: draw one observation of an object as a PNG: its cloud coloured by part, grasps as
+//! `langshape preview`: draw one observation of an object as a PNG: its cloud coloured by
+//! part, grasps as gripper outlines, a part legend and an instruction.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+use super::values::{ColourByArg, ModeArg};
 
 /// The arguments of `langshape preview`.
 #[derive(clap::Args)]
@@ -10,33 +13,30 @@ pub struct Args {
     pub dir: PathBuf,
     /// Object id `<synset>/<model_id>`, a unique part of one, or a category name (its
     /// first object).
-    #[arg(long)]
+    #[arg(long, value_name = "ID")]
     pub object: String,
     /// Observation: 0 = full cloud, 1-12 = partial views.
     #[arg(long, default_value_t = 0)]
     pub view: u16,
     /// The PNG to write.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
     /// Only this part's grasps, and a sentence about it (a part name, e.g. handle;
     /// default: all grasps, sentence about the part with the most successful grasps).
     #[arg(long)]
     pub part: Option<String>,
-    /// Language mode of the caption sentence (full_data, known_all,
-    /// part_known_object_unknown, part_unknown_object_known, part_unknown_object_unknown,
-    /// part_object_fragment, one_best_part).
-    #[arg(long, default_value = "known_all")]
-    pub mode: String,
+    /// Language mode of the caption sentence.
+    #[arg(long, value_enum, default_value_t = ModeArg::KnownAll)]
+    pub mode: ModeArg,
     /// Grasps drawn at most, balanced between successes and failures.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, value_name = "N")]
     pub grasps: usize,
     /// Image width in pixels (480-4096); the height follows the layout.
-    #[arg(long, default_value_t = 1024)]
+    #[arg(long, default_value_t = 1024, value_name = "PX")]
     pub width: u32,
-    /// Colour grasps by `outcome` (the nominal MuJoCo label: green success, red failure) or
-    /// by `robust` success probability (red 0, amber 0.5, green 1).
-    #[arg(long, default_value = "outcome", value_parser = ["outcome", "robust"])]
-    pub colour_by: String,
+    /// What the grasps' colour shows.
+    #[arg(long, value_enum, default_value_t = ColourByArg::Outcome)]
+    pub colour_by: ColourByArg,
 }
 
 /// Runs `langshape preview`.
@@ -57,10 +57,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         object,
         view,
         part,
-        mode,
+        mode: mode.as_str().to_string(),
         max_grasps: grasps,
         width_px: width,
-        colour_by_robust: colour_by == "robust",
+        colour_by_robust: colour_by == ColourByArg::Robust,
     })?;
     langshape_dataset::preview::write_png(&out, &r.png)?;
     langshape_dataset::outln!(

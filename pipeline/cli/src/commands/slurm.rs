@@ -1,4 +1,5 @@
-//! `langshape slurm`: write (and with --submit, submit) a Slurm job array of N build ranks plus the
+//! `langshape slurm`: write (and with --submit, submit) a Slurm job array of N build ranks
+//! plus the dependent finalize job.
 
 use anyhow::Context;
 use std::path::PathBuf;
@@ -10,16 +11,16 @@ pub struct Args {
     /// The build manifest (TOML).
     pub manifest: PathBuf,
     /// The shared output folder every rank writes into.
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Array tasks (ranks); at most the manifest's build.shards.
-    #[arg(long)]
+    #[arg(long, value_name = "N")]
     pub workers: u32,
     /// Slurm partition (sbatch --partition).
     #[arg(long)]
     pub partition: Option<String>,
     /// CPUs per task (also the build's --threads; default 1).
-    #[arg(long)]
+    #[arg(long, value_name = "N")]
     pub cpus_per_task: Option<u32>,
     /// Memory per task, sbatch syntax (e.g. 8G).
     #[arg(long)]
@@ -28,7 +29,7 @@ pub struct Args {
     #[arg(long)]
     pub time: Option<String>,
     /// The langshape binary the jobs run (default: this one).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub binary: Option<PathBuf>,
     /// Submit with `sbatch --parsable`: the array, then finalize with afterok on it.
     #[arg(long)]

@@ -1,4 +1,4 @@
-//! `langshape source`: work with sources.
+//! `langshape source`: work with sources (write the embedded procedural one to disk).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -15,14 +15,23 @@ pub struct Args {
 pub enum SourceCommand {
     /// Write the procedural source tree in the ShapeNetCore v2 / ShapeNet-part v0 layouts.
     Generate {
-        #[arg(long)]
+        /// The folder to write the tree into (created if missing).
+        #[arg(long, value_name = "DIR")]
         out: PathBuf,
-        #[arg(long, default_value_t = 1)]
+        /// Objects per category.
+        #[arg(long, default_value_t = 1, value_name = "N")]
         per_category: u32,
+        /// Seed of the objects' shapes and sizes.
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Comma-separated categories (default: all 16).
-        #[arg(long, value_delimiter = ',')]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            value_parser = clap::builder::PossibleValuesParser::new(
+                langshape_schema::CATEGORIES.iter().map(|c| c.name)
+            )
+        )]
         categories: Option<Vec<String>>,
     },
 }

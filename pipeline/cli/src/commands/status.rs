@@ -28,7 +28,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if json {
         langshape_dataset::outln!("{}", serde_json::to_string_pretty(&s)?);
     } else {
-        langshape_dataset::commands::print_status(&s, Some(&dir));
+        langshape_dataset::commands::print_status(&s, Some(&dir))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -1,8 +1,11 @@
-//! `langshape train-scorer`: train the PointNetGPD-style grasp scorer on a build's MuJoCo-labelled grasps: each
+//! `langshape train-scorer`: train the PointNetGPD-style grasp scorer on a build's
+//! MuJoCo-labelled grasps, checkpointing every epoch and keeping the best validation epoch.
 
 use anyhow::Context;
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+use super::values::{ExamplesArg, ScorerEncoderArg, SplitModeArg};
 
 /// The arguments of `langshape train-scorer`.
 #[derive(clap::Args)]
@@ -11,40 +14,43 @@ pub struct Args {
     /// build folder (with dataset.json and grasp_labels; its recorded manifest is used).
     pub input: PathBuf,
     /// The build folder when INPUT is a manifest.
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub data: Option<PathBuf>,
     /// The checkpoint folder (model.safetensors + checkpoint.json); default
     /// <build>-models/scorer-<split_mode>.
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// part_wise or object_wise.
-    #[arg(long)]
-    pub split_mode: Option<String>,
-    /// Epochs in all; a resumed run continues up to this.
+    /// Whose train split supplies the examples (default: [grasp_score] split_mode,
+    /// part_wise).
+    #[arg(long, value_enum)]
+    pub split_mode: Option<SplitModeArg>,
+    /// Epochs in all (default 60); a resumed run continues up to this.
     #[arg(long)]
     pub epochs: Option<u32>,
+    /// Crops per optimiser step (default 64).
     #[arg(long)]
     pub batch_size: Option<usize>,
-    /// Adam learning rate.
+    /// Adam learning rate (default 5e-3).
     #[arg(long)]
     pub lr: Option<f64>,
+    /// Seed of a fresh model's weights and of the crops and batch order (default 2026).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// pointnet or pointnet++ (a fresh model only).
-    #[arg(long)]
-    pub encoder: Option<String>,
-    /// Points per crop (a fresh model only).
-    #[arg(long)]
+    /// The point encoder of a fresh model (a resumed one keeps its checkpoint's;
+    /// default: pointnet).
+    #[arg(long, value_enum)]
+    pub encoder: Option<ScorerEncoderArg>,
+    /// Points per crop (a fresh model only; default 256).
+    #[arg(long, value_name = "N")]
     pub num_points: Option<usize>,
-    /// At most this many training examples per epoch.
-    #[arg(long)]
+    /// At most this many training examples per epoch (default: all).
+    #[arg(long, value_name = "N")]
     pub max_examples: Option<usize>,
-    /// dataset (the build's labelled grasps) or detected (the detector's candidates on
-    /// the split's views, tried in MuJoCo on each view's table).
-    #[arg(long)]
-    pub examples: Option<String>,
-    /// Also write the final metrics and training figures as JSON here.
-    #[arg(long)]
+    /// Which grasps the scorer learns from (default: [grasp_score] examples, dataset).
+    #[arg(long, value_enum)]
+    pub examples: Option<ExamplesArg>,
+    /// Also write the final metrics and training figures as JSON to this file.
+    #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
 }
 
@@ -67,10 +73,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } = args;
     let (mut p, detect, dir) = langshape_downstream::scorer::resolve_input(&input, data)?;
     if let Some(v) = examples {
-        p.examples = v.parse().map_err(|e: String| anyhow::anyhow!(e))?;
+        p.examples = v.into();
     }
     if let Some(v) = split_mode {
-        p.split_mode = v;
+        p.split_mode = v.as_str().to_string();
     }
     if let Some(v) = epochs {
         p.epochs = v;
@@ -85,7 +91,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         p.seed = v;
     }
     if let Some(v) = encoder {
-        p.encoder = v.parse()?;
+        p.encoder = v.into();
     }
     if let Some(v) = num_points {
         p.num_points = v;

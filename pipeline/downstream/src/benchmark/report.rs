@@ -204,8 +204,9 @@ pub(crate) fn table_rows(
     rows
 }
 
-/// The table, laid out like the paper's Table IV, with the paper's figures beside ours.
-pub fn print_table(r: &BenchReport) {
+/// The table, laid out like the paper's Table IV, with the paper's figures beside ours; a
+/// closed stdout stops it.
+pub fn print_table(r: &BenchReport) -> Result<(), langshape_dataset::StdoutClosed> {
     langshape_dataset::outln!(
         "Fine-grained grasping in simulation ({} split, {} set; {} `{}` + {} one_best_part instructions, {} views)",
         r.split_mode,
@@ -264,6 +265,7 @@ pub fn print_table(r: &BenchReport) {
             paper
         );
     }
+    Ok(())
 }
 
 /// Writes the report as pretty JSON.

@@ -533,7 +533,7 @@ pub fn resolve_training(
         data,
         out,
         params,
-        build_seed: manifest.build.seed,
+        build_seed: manifest.dataset.build.seed,
         device,
     })
 }

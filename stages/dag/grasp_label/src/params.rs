@@ -10,7 +10,7 @@ use crate::user_gripper::UserGripper;
 /// scale (voxels of 2.5 mm for a 0.12 m object) while staying well under a second; a finer
 /// decomposition also halves the trials lost to hulls bridging concavities ("initial
 /// penetration") relative to resolution 40 / concavity 0.01.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct VhacdParams {
     /// Voxels along the longest side of the object.
@@ -57,7 +57,7 @@ impl Default for VhacdParams {
 /// grip force and the closing speed are the gripper's (`[gripper]`); every motion of the hand
 /// follows a jerk-limited profile that starts and ends at rest
 /// (docs/decisions/0059-the-default-jaw-is-a-2f-85.md).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrialParams {
     /// MuJoCo's integration time step.
@@ -178,7 +178,7 @@ pub fn shake_profile(t_s: f64, period_s: f64, peak_rad: f64) -> f64 {
 }
 
 /// Everything the grasp-label stage reads from the manifest.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct LabelParams {
     /// The convex decomposition.

@@ -18,7 +18,7 @@ use crate::scene::TrialScene;
 use crate::trial::TrialOutcome;
 
 /// How many perturbed trials a grasp gets and how large the perturbations are.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobustParams {
     /// Perturbed trials per grasp (0: no robust labels, the columns stay empty).

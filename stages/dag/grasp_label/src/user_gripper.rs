@@ -12,8 +12,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::LabelError;
 use crate::measure::MeasuredGripper;
 
-/// The manifest's `[grasp_label.user_gripper]` section.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// `[grasp_label.user_gripper]`: a user's MJCF gripper and the adapter naming its parts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct UserGripper {
     /// The gripper's MJCF file (absolute, or relative to the working directory).

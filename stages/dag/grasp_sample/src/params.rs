@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::GraspError;
 
 /// How grasps are sampled on one part.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct GraspParams {
     /// Grasps kept per part (the paper's 60).

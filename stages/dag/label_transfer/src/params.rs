@@ -7,7 +7,7 @@ use crate::error::TransferError;
 
 /// Parameters of [`crate::align`] and [`crate::transfer_face_labels`]. Distances are relative
 /// to the mesh's bounding-box diagonal so one manifest serves every object size.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct TransferParams {
     /// Area-weighted samples on the mesh surface; the ICP target (k-d tree built once).

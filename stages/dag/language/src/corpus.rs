@@ -5,7 +5,12 @@
 //! A user corpus is a folder holding any of the three files in the built-in format. Its
 //! entries add to the built-in ones; an entry the built-in corpus already has is an error
 //! (naming the user's file), so a merge never silently changes a built-in word.
+//!
+//! The checks go on past a broken rule: every violation of every file is collected and
+//! reported in one error, so a corpus with three bad words is fixed in one round instead of
+//! three builds.
 
+use std::collections::btree_map::Entry;
 use std::collections::{BTreeMap, BTreeSet};
 
 use langshape_schema::{PART_NAMES, categories, category_by_name, part_names};
@@ -108,6 +113,61 @@ impl<'a> CorpusFiles<'a> {
     }
 }
 
+/// The rule violations found so far, in the order checked: the checks record each one and go
+/// on, and [`Violations::finish`] turns them into one error.
+#[derive(Debug, Default)]
+pub(crate) struct Violations {
+    found: Vec<LanguageError>,
+    /// A file that does not parse hides its entries; what they would have covered is then
+    /// not reported missing, since the parse error is the one to fix.
+    unparsed: bool,
+}
+
+impl Violations {
+    /// Records a violation.
+    pub(crate) fn push(&mut self, e: LanguageError) {
+        self.found.push(e);
+    }
+
+    /// Records `r`'s violation, if any; whether `r` passed.
+    pub(crate) fn check(&mut self, r: Result<(), LanguageError>) -> bool {
+        match r {
+            Ok(()) => true,
+            Err(e) => {
+                self.push(e);
+                false
+            }
+        }
+    }
+
+    /// `text` parsed as `T`, or `None` with the parse error recorded.
+    fn parse<T: serde::de::DeserializeOwned>(&mut self, file: &str, text: &str) -> Option<T> {
+        match parse(file, text) {
+            Ok(t) => Some(t),
+            Err(e) => {
+                self.push(e);
+                self.unparsed = true;
+                None
+            }
+        }
+    }
+
+    /// Nothing found, the one violation as it is, or [`LanguageError::Corpus`] listing all.
+    pub(crate) fn finish(self) -> Result<(), LanguageError> {
+        let mut found = self.found;
+        match found.len() {
+            0 => Ok(()),
+            1 => Err(found.remove(0)),
+            _ => Err(LanguageError::Corpus(found)),
+        }
+    }
+}
+
+/// The lines of [`LanguageError::Corpus`]: one violation per line, indented under the count.
+pub(crate) fn listing(found: &[LanguageError]) -> String {
+    found.iter().map(|e| format!("\n  {e}")).collect()
+}
+
 /// The merged words, before the coverage checks.
 pub(crate) struct Corpus {
     pub(crate) categories: BTreeMap<String, CategoryWords>,
@@ -133,10 +193,12 @@ impl MissingWords {
     }
 }
 
-/// Parses the built-in corpus and merges the user's into it.
+/// Parses the built-in corpus and merges the user's into it. A built-in file that is absent
+/// is an error at once; every rule an entry breaks is recorded in `v` and the checks go on.
 pub(crate) fn parse_corpus(
     builtin: &CorpusFiles<'_>,
     user: &CorpusFiles<'_>,
+    v: &mut Violations,
 ) -> Result<Corpus, LanguageError> {
     fn need<'f>(
         f: Option<(&'f str, &'f str)>,
@@ -149,22 +211,30 @@ pub(crate) fn parse_corpus(
     let aff_b = need(builtin.affordances, "affordances.toml")?;
     let mut part_syn = BTreeMap::new();
     for f in [Some(part_b), user.parts].into_iter().flatten() {
-        add_part_synonyms(f, &mut part_syn)?;
+        add_part_synonyms(f, &mut part_syn, v);
     }
-    if let Some(missing) = PART_NAMES.iter().find(|n| !part_syn.contains_key(**n)) {
-        return Err(bad(part_b.0, format!("part `{missing}`"), "is missing"));
+    if !v.unparsed {
+        for missing in PART_NAMES.iter().filter(|n| !part_syn.contains_key(**n)) {
+            v.push(bad(part_b.0, format!("part `{missing}`"), "is missing"));
+        }
     }
     let mut cats = BTreeMap::new();
     for f in [Some(cat_b), user.categories].into_iter().flatten() {
-        add_categories(f, &mut cats)?;
+        add_categories(f, &mut cats, v);
     }
     let all_object_vocab = {
         let forms: Vec<String> = cats.values().flat_map(|c| c.forms.clone()).collect();
         vocab_of(&forms)
     };
+    // Checked here, once per `parts.toml` word, not in every entry of a part that has it.
+    for (name, (file, words)) in &part_syn {
+        for w in words {
+            object_word_check(file, &format!("part `{name}`"), w, &all_object_vocab, v);
+        }
+    }
     let mut parts = BTreeMap::new();
     for f in [Some(aff_b), user.affordances].into_iter().flatten() {
-        add_affordances(f, &part_syn, &all_object_vocab, &mut parts)?;
+        add_affordances(f, &part_syn, &all_object_vocab, &mut parts, v);
     }
     Ok(Corpus {
         categories: cats,
@@ -197,78 +267,123 @@ impl Corpus {
         m
     }
 
-    /// Every category and every (category, part) has words, or an error naming the first
-    /// that lacks them and the fix.
-    pub(crate) fn check_coverage(&self) -> Result<(), LanguageError> {
+    /// Records, with the fix, every category and every (category, part) without words;
+    /// nothing when a file did not parse (its entries would all read as missing).
+    pub(crate) fn check_coverage(&self, v: &mut Violations) {
+        if v.unparsed {
+            return;
+        }
         let m = self.missing();
         let fix = "add it to a user corpus (a folder named by [language] corpus, in the format of the built-in corpus/), or draft it with `langshape draft-corpus MANIFEST` and [language.llm]";
-        if let Some(c) = m.categories.first() {
-            return Err(bad(
+        for c in &m.categories {
+            v.push(bad(
                 &self.files[0],
                 format!("category `{c}`"),
                 format!("is missing: {fix}"),
             ));
         }
-        if let Some((c, p)) = m.parts.first() {
-            return Err(bad(
+        for (c, p) in &m.parts {
+            v.push(bad(
                 &self.files[2],
                 format!("entry ({c}, {p})"),
                 format!("is missing: {fix}"),
             ));
         }
-        Ok(())
+    }
+}
+
+/// Keeps `value` under `key` unless an entry already holds it: the first one stays, and the
+/// repeat is recorded against its (file, entry).
+fn insert_once<K: Ord, T>(
+    map: &mut BTreeMap<K, T>,
+    key: K,
+    value: T,
+    (file, entry): (&str, String),
+    v: &mut Violations,
+) {
+    match map.entry(key) {
+        Entry::Vacant(slot) => {
+            slot.insert(value);
+        }
+        Entry::Occupied(_) => v.push(bad(
+            file,
+            entry,
+            "is listed twice (or already in the built-in corpus)",
+        )),
+    }
+}
+
+/// A part name's synonyms from `parts.toml`: (the file, the words).
+type PartSynonyms = BTreeMap<String, (String, Vec<String>)>;
+
+/// A part synonym that contains an object word would leak the object in the modes that hide
+/// it; the schema's own part names are not checked (the earphone's `earphone`: the generator
+/// then picks another form).
+fn object_word_check(
+    file: &str,
+    entry: &str,
+    w: &str,
+    all_object_vocab: &[String],
+    v: &mut Violations,
+) {
+    if let Some(o) = crate::text::find_any(&normalize(w), all_object_vocab) {
+        v.push(bad(
+            file,
+            entry,
+            format!("part word `{w}` contains the object word `{o}`"),
+        ));
     }
 }
 
 /// One `parts.toml`: part names the process knows, each with its synonyms, each once.
-fn add_part_synonyms(
-    (file, text): (&str, &str),
-    part_syn: &mut BTreeMap<String, Vec<String>>,
-) -> Result<(), LanguageError> {
-    let parts_file: PartsFile = parse(file, text)?;
+fn add_part_synonyms((file, text): (&str, &str), part_syn: &mut PartSynonyms, v: &mut Violations) {
+    let Some(parts_file) = v.parse::<PartsFile>(file, text) else {
+        return;
+    };
     let known = part_names();
     for p in parts_file.part {
         let entry = format!("part `{}`", p.name);
         if !known.contains(&p.name.as_str()) {
-            return Err(bad(
+            v.push(bad(
                 file,
                 entry,
                 "is not a part name of any known category (ShapeNet-part's 35 or a declared category's)",
             ));
+            continue;
         }
         for w in &p.synonyms {
-            check_word(file, &entry, w)?;
+            v.check(check_word(file, &entry, w));
         }
-        if part_syn.insert(p.name.clone(), p.synonyms).is_some() {
-            return Err(bad(
-                file,
-                entry,
-                "is listed twice (or already in the built-in corpus)",
-            ));
-        }
+        let words = (file.to_string(), p.synonyms);
+        insert_once(part_syn, p.name, words, (file, entry), v);
     }
-    Ok(())
 }
 
 /// One `categories.toml`: known categories, each best part one of its own, each once.
 fn add_categories(
     (file, text): (&str, &str),
     categories: &mut BTreeMap<String, CategoryWords>,
-) -> Result<(), LanguageError> {
-    let cats_file: CategoriesFile = parse(file, text)?;
+    v: &mut Violations,
+) {
+    let Some(cats_file) = v.parse::<CategoriesFile>(file, text) else {
+        return;
+    };
     for c in cats_file.category {
         let entry = format!("category `{}`", c.name);
         let Some(schema) = category_by_name(&c.name).filter(|s| s.name == c.name) else {
-            return Err(bad(
+            v.push(bad(
                 file,
                 entry,
                 "is neither a ShapeNet-part category nor one the source declares",
             ));
+            continue;
         };
+        // A wrong best part is reported, and the entry's words are still checked and kept
+        // so the coverage check does not also call the category missing.
         if !schema.parts.contains(&c.one_best_part.as_str()) {
-            return Err(bad(
+            v.push(bad(
                 file,
-                entry,
+                &entry,
                 format!(
                     "one_best_part `{}` is not a part of it ({})",
                     c.one_best_part,
@@ -278,7 +393,7 @@ fn add_categories(
         }
         let mut forms = vec![c.name.clone()];
         for w in c.synonyms.iter().chain(&c.hyponyms) {
-            check_word(file, &entry, w)?;
+            v.check(check_word(file, &entry, w));
             if !forms.contains(w) {
                 forms.push(w.clone());
             }
@@ -288,55 +403,49 @@ fn add_categories(
             forms,
             one_best_part: c.one_best_part,
         };
-        if categories.insert(c.name.clone(), words).is_some() {
-            return Err(bad(
-                file,
-                entry,
-                "is listed twice (or already in the built-in corpus)",
-            ));
-        }
+        insert_once(categories, c.name, words, (file, entry), v);
     }
-    Ok(())
 }
 
 /// One `affordances.toml`: one entry per (category, part name), each once.
 fn add_affordances(
     (file, text): (&str, &str),
-    part_syn: &BTreeMap<String, Vec<String>>,
+    part_syn: &PartSynonyms,
     all_object_vocab: &[String],
     parts: &mut BTreeMap<(String, String), PartWords>,
-) -> Result<(), LanguageError> {
-    let aff: AffordancesFile = parse(file, text)?;
+    v: &mut Violations,
+) {
+    let Some(aff) = v.parse::<AffordancesFile>(file, text) else {
+        return;
+    };
     for e in aff.entry {
         let entry = format!("entry ({}, {})", e.category, e.part);
         let key = (e.category.clone(), e.part.clone());
-        let words = part_words(file, &entry, e, part_syn, all_object_vocab)?;
-        if parts.insert(key, words).is_some() {
-            return Err(bad(
-                file,
-                entry,
-                "is listed twice (or already in the built-in corpus)",
-            ));
-        }
+        let Some(words) = part_words(file, &entry, e, part_syn, all_object_vocab, v) else {
+            continue;
+        };
+        insert_once(parts, key, words, (file, entry), v);
     }
-    Ok(())
 }
 
 /// The words of one affordance entry: its part's name and synonyms (from `parts.toml` and
 /// the entry), none containing an object word, and at least two well-formed affordances and
-/// intentions.
+/// intentions. Every broken rule is recorded in `v`; `None` when the entry names no known
+/// (category, part), so there is nothing to keep.
 fn part_words(
     aff_file: &str,
     entry: &str,
     e: AffordanceEntry,
-    part_syn: &BTreeMap<String, Vec<String>>,
+    part_syn: &PartSynonyms,
     all_object_vocab: &[String],
-) -> Result<PartWords, LanguageError> {
+    v: &mut Violations,
+) -> Option<PartWords> {
     let Some(schema) = category_by_name(&e.category).filter(|s| s.name == e.category) else {
-        return Err(bad(aff_file, entry, "names an unknown category"));
+        v.push(bad(aff_file, entry, "names an unknown category"));
+        return None;
     };
     if !schema.parts.contains(&e.part.as_str()) {
-        return Err(bad(
+        v.push(bad(
             aff_file,
             entry,
             format!(
@@ -346,45 +455,36 @@ fn part_words(
                 schema.parts.join(", ")
             ),
         ));
+        return None;
     }
+    // The `parts.toml` words were checked with their file; only the entry's own are here.
     let mut forms = vec![e.part.clone()];
-    for w in part_syn
-        .get(&e.part)
-        .into_iter()
-        .flatten()
-        .chain(&e.synonyms)
-    {
-        check_word(aff_file, entry, w)?;
+    for w in part_syn.get(&e.part).into_iter().flat_map(|(_, w)| w) {
         if !forms.contains(w) {
             forms.push(w.clone());
         }
     }
-    // A part synonym that contains an object word would leak the object in the
-    // modes that hide it; the schema's own part names are exempt (the earphone's
-    // `earphone`), the generator then picks another form.
-    for w in forms.iter().skip(1) {
-        if let Some(o) = crate::text::find_any(&normalize(w), all_object_vocab) {
-            return Err(bad(
-                aff_file,
-                entry,
-                format!("part word `{w}` contains the object word `{o}`"),
-            ));
+    for w in &e.synonyms {
+        v.check(check_word(aff_file, entry, w));
+        object_word_check(aff_file, entry, w, all_object_vocab, v);
+        if !forms.contains(w) {
+            forms.push(w.clone());
         }
     }
     if e.affordances.len() < 2 || e.intentions.len() < 2 {
-        return Err(bad(
+        v.push(bad(
             aff_file,
             entry,
             "needs at least 2 affordances and 2 intentions",
         ));
     }
     for a in &e.affordances {
-        check_phrase(aff_file, entry, a, false)?;
+        v.check(check_phrase(aff_file, entry, a, false));
     }
     for i in &e.intentions {
-        check_phrase(aff_file, entry, i, true)?;
+        v.check(check_phrase(aff_file, entry, i, true));
     }
-    Ok(PartWords {
+    Some(PartWords {
         file: aff_file.to_string(),
         vocab: vocab_of(&forms),
         forms,
@@ -431,4 +531,86 @@ pub(crate) fn check_phrase(
         return Err(bad(file, entry, format!("`{p}` {problem}")));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{LanguageData, LanguageError};
+
+    /// The embedded files with `from` replaced by `to` in `file`, once each.
+    fn embedded_with(edits: &[(&str, &str, &str)]) -> Vec<(String, String)> {
+        let mut files = LanguageData::embedded_files();
+        for (file, from, to) in edits {
+            let (_, text) = files
+                .iter_mut()
+                .find(|(p, _)| p == file)
+                .unwrap_or_else(|| panic!("no {file}"));
+            assert!(text.contains(from), "{file} has no {from}");
+            *text = text.replacen(from, to, 1);
+        }
+        files
+    }
+
+    #[test]
+    fn three_bad_words_in_three_files_are_reported_in_one_error() {
+        let files = embedded_with(&[
+            ("corpus/categories.toml", "\"aeroplane\"", "\"Aeroplane\""),
+            ("corpus/parts.toml", "\"airfoil\"", "\"air  foil\""),
+            (
+                "corpus/affordances.toml",
+                "\"carry it across the room\"",
+                "\"carry the mug across the room\"",
+            ),
+        ]);
+        let Err(e) = LanguageData::from_files(&files) else {
+            panic!("a corpus with three bad words loaded");
+        };
+        let LanguageError::Corpus(found) = &e else {
+            panic!("not one error listing every violation: {e}");
+        };
+        assert_eq!(found.len(), 3, "{e}");
+        let text = e.to_string();
+        for want in [
+            "corpus/categories.toml: category `airplane`: word `Aeroplane` must be lower case",
+            "corpus/parts.toml: part `wing`: word `air  foil` is empty or badly spaced",
+            "corpus/affordances.toml: entry (airplane, body): `carry the mug across the room` names `mug`",
+        ] {
+            assert!(text.contains(want), "{want} not in:\n{text}");
+        }
+        assert!(
+            text.starts_with("the corpus breaks its rules in 3 places:\n  "),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn one_bad_word_is_reported_as_before() {
+        let files = embedded_with(&[("corpus/parts.toml", "\"airfoil\"", "\"Airfoil\"")]);
+        let e = LanguageData::from_files(&files)
+            .err()
+            .map(|e| e.to_string());
+        assert_eq!(
+            e.as_deref(),
+            Some("corpus/parts.toml: part `wing`: word `Airfoil` must be lower case")
+        );
+    }
+
+    #[test]
+    fn a_file_that_does_not_parse_is_not_also_reported_as_missing_entries() {
+        let files = embedded_with(&[
+            ("corpus/categories.toml", "[[category]]", "[[category]"),
+            ("corpus/parts.toml", "\"airfoil\"", "\"Airfoil\""),
+        ]);
+        let Err(LanguageError::Corpus(found)) = LanguageData::from_files(&files) else {
+            panic!("two violations expected");
+        };
+        assert_eq!(found.len(), 2, "{found:?}");
+        assert!(found[0].to_string().contains("part `wing`"), "{found:?}");
+        assert!(
+            found[1]
+                .to_string()
+                .starts_with("corpus/categories.toml: (file): "),
+            "{found:?}"
+        );
+    }
 }

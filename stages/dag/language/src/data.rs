@@ -10,7 +10,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::LanguageError;
-use crate::corpus::{Corpus, CorpusFiles, MissingWords, parse_corpus};
+use crate::corpus::{Corpus, CorpusFiles, MissingWords, Violations, parse_corpus};
 use crate::modes::Mode;
 use crate::text::{normalize, plural};
 
@@ -278,13 +278,15 @@ impl LanguageData {
     }
 
     /// [`LanguageData::from_files`] with a user corpus merged in: `user` holds any of
-    /// `categories.toml`, `parts.toml`, `affordances.toml` (see [`crate::corpus`]).
+    /// `categories.toml`, `parts.toml`, `affordances.toml` (see [`crate::corpus`]). Every
+    /// corpus rule broken, in any file, is reported in the one error.
     pub fn from_files_with_user(
         files: &[(String, String)],
         user: &[(String, String)],
     ) -> Result<Self, LanguageError> {
-        let corpus = Self::corpus(files, user)?;
-        corpus.check_coverage()?;
+        let mut v = Violations::default();
+        let corpus = Self::corpus(files, user, &mut v)?;
+        corpus.check_coverage(&mut v);
         let all_part_vocab = {
             let forms: Vec<String> = corpus
                 .parts
@@ -300,7 +302,8 @@ impl LanguageData {
             all_object_vocab: corpus.all_object_vocab,
             all_part_vocab,
         };
-        data.check_purposes()?;
+        data.check_purposes(&mut v);
+        v.finish()?;
         data.add_templates(files)?;
         data.check_template_coverage()?;
         Ok(data)
@@ -312,7 +315,10 @@ impl LanguageData {
         files: &[(String, String)],
         user: &[(String, String)],
     ) -> Result<MissingWords, LanguageError> {
-        Ok(Self::corpus(files, user)?.missing())
+        let mut v = Violations::default();
+        let corpus = Self::corpus(files, user, &mut v)?;
+        v.finish()?;
+        Ok(corpus.missing())
     }
 
     /// The object and part vocabularies (normalized, with plurals) of the corpus of `files`
@@ -321,7 +327,9 @@ impl LanguageData {
         files: &[(String, String)],
         user: &[(String, String)],
     ) -> Result<(Vec<String>, Vec<String>), LanguageError> {
-        let corpus = Self::corpus(files, user)?;
+        let mut v = Violations::default();
+        let corpus = Self::corpus(files, user, &mut v)?;
+        v.finish()?;
         let mut part_forms: Vec<String> = corpus
             .parts
             .values()
@@ -331,16 +339,18 @@ impl LanguageData {
         Ok((corpus.all_object_vocab, vocab_of(&part_forms)))
     }
 
+    /// The merged corpus; the rules its entries break are recorded in `v`.
     fn corpus(
         files: &[(String, String)],
         user: &[(String, String)],
+        v: &mut Violations,
     ) -> Result<Corpus, LanguageError> {
         let builtin = CorpusFiles {
             categories: Some(find_file(files, "corpus/categories.toml")?),
             parts: Some(find_file(files, "corpus/parts.toml")?),
             affordances: Some(find_file(files, "corpus/affordances.toml")?),
         };
-        parse_corpus(&builtin, &CorpusFiles::pick(user)?)
+        parse_corpus(&builtin, &CorpusFiles::pick(user)?, v)
     }
 
     /// The embedded files, as (path, contents).
@@ -382,15 +392,16 @@ impl LanguageData {
             .collect()
     }
 
-    /// Affordances and intentions serve every mode, so they may name no object or part.
-    fn check_purposes(&self) -> Result<(), LanguageError> {
+    /// Affordances and intentions serve every mode, so they may name no object or part;
+    /// each phrase that does is recorded in `v`.
+    fn check_purposes(&self, v: &mut Violations) {
         for ((c, p), w) in &self.parts {
             for phrase in w.affordances.iter().chain(&w.intentions) {
                 let n = normalize(phrase);
                 let hit = crate::text::find_any(&n, &self.all_object_vocab)
                     .or_else(|| crate::text::find_any(&n, &self.all_part_vocab));
                 if let Some(h) = hit {
-                    return Err(bad(
+                    v.push(bad(
                         &w.file,
                         format!("entry ({c}, {p})"),
                         format!("`{phrase}` names `{h}`, an object or part word"),
@@ -398,7 +409,6 @@ impl LanguageData {
                 }
             }
         }
-        Ok(())
     }
 
     /// Parses every `templates/` file in the order given, checking each template against

@@ -1,6 +1,7 @@
 //! Drafting corpus entries with the LLM: for a category or a (category, part) the corpus lacks
-//! (typically one a source declared), ask for its words as JSON, keep only what passes the
-//! corpus rules, and render the survivors as corpus TOML for a person to review and commit.
+//! (typically one a source declared), ask for its words as JSON (the request carries the
+//! answer's JSON Schema, part names as an enum), keep only what passes the corpus rules, and
+//! render the survivors as corpus TOML for a person to review and commit.
 //!
 //! Drafts never go straight into a build: they are written out (`langshape draft-corpus`), a
 //! user reads them, and the build reads them as any user corpus. So a build stays a function
@@ -12,6 +13,7 @@ use serde::Deserialize;
 
 use crate::corpus::{MissingWords, check_phrase};
 use crate::llm::{LlmClient, LlmError};
+use crate::structured::{category_schema, json_object, part_schema};
 use crate::text::{find_any, normalize};
 
 /// Longest answer a draft may be (a JSON object of a few short lists).
@@ -97,13 +99,6 @@ pub fn part_prompt(category: &str, part: &str) -> String {
     )
 }
 
-/// The JSON object inside an answer (a fenced block or surrounding prose is tolerated).
-fn json_object(content: &str) -> Option<&str> {
-    let start = content.find('{')?;
-    let end = content.rfind('}')?;
-    (start < end).then(|| &content[start..=end])
-}
-
 /// Lower-cases and trims words, keeping the well-formed ones once each.
 fn clean_words(words: Vec<String>, not: &[String]) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
@@ -163,10 +158,13 @@ pub fn draft(
     part_words: &[String],
 ) -> Drafts {
     let mut out = Drafts::default();
-    let ask = |prompt: &str, out: &mut Drafts| -> Result<String, LlmError> {
+    let ask = |prompt: &str,
+               schema: (&str, serde_json::Value),
+               out: &mut Drafts|
+     -> Result<String, LlmError> {
         let mut payload = client.payload(SYSTEM, prompt);
         payload["max_tokens"] = serde_json::json!(MAX_TOKENS);
-        let a = client.chat(&payload)?;
+        let a = client.chat_structured(&payload, schema.0, &schema.1)?;
         if a.from_cache {
             out.cache_hits += 1;
         }
@@ -176,7 +174,8 @@ pub fn draft(
     for c in &missing.categories {
         let parts = parts_of(c);
         let entry = format!("category `{c}`");
-        let answer = match ask(&category_prompt(c, &parts), &mut out) {
+        let schema = ("category_words", category_schema(&parts));
+        let answer = match ask(&category_prompt(c, &parts), schema, &mut out) {
             Ok(a) => a,
             Err(e) => {
                 out.rejected
@@ -222,7 +221,7 @@ pub fn draft(
     }
     for (c, p) in &missing.parts {
         let entry = format!("entry ({c}, {p})");
-        let answer = match ask(&part_prompt(c, p), &mut out) {
+        let answer = match ask(&part_prompt(c, p), ("part_words", part_schema()), &mut out) {
             Ok(a) => a,
             Err(e) => {
                 out.rejected

@@ -14,7 +14,11 @@ pub mod generate;
 pub mod llm;
 pub mod modes;
 pub mod params;
+pub mod structured;
 pub mod text;
+
+#[cfg(test)]
+mod schema_tests;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -51,6 +55,14 @@ pub enum LanguageError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// The corpus breaks its rules in several places: each one (a [`LanguageError::Data`]),
+    /// one per line in the order checked, so one run reports everything there is to fix.
+    #[error(
+        "the corpus breaks its rules in {} places:{}",
+        .0.len(),
+        corpus::listing(.0)
+    )]
+    Corpus(Vec<LanguageError>),
 }
 
 /// An object and the parts it has (global label, part name), as the `objects` table says.
@@ -259,13 +271,31 @@ pub fn rewrite_prompt(r: &LanguageRecord) -> (String, String) {
     (system, r.text.clone())
 }
 
-/// System and user prompts of a judge request.
+/// System and user prompts of a judge request (sent with [`judge_schema`]).
 pub fn judge_prompt(text: &str, parts: &[String]) -> (String, String) {
     let system = format!(
-        "You play a person checking an instruction given to a robot. The object in front of the robot has these parts: {}. Which one part does the instruction refer to? Answer with exactly one part name from the list and nothing else.",
+        "You play a person checking an instruction given to a robot. The object in front of the robot has these parts: {}. Which one part does the instruction refer to? Answer with one JSON object {{\"part\": \"<exactly one part name from the list>\"}} and nothing else.",
         parts.join(", ")
     );
     (system, text.to_string())
+}
+
+/// Name of the judge's answer schema in `response_format`.
+pub const JUDGE_SCHEMA: &str = "judge_part";
+
+/// The JSON Schema of a judge answer about an object with `parts`.
+pub fn judge_schema(parts: &[String]) -> serde_json::Value {
+    structured::judge_schema(parts)
+}
+
+/// The judge request's payload as first sent: the prompt with its answer schema.
+fn judge_payload(params: &LlmParams, text: &str, parts: &[String]) -> serde_json::Value {
+    let (sys, user) = judge_prompt(text, parts);
+    structured::with_schema(
+        &llm::chat_payload(params, &sys, &user),
+        JUDGE_SCHEMA,
+        &judge_schema(parts),
+    )
 }
 
 /// Validates a rewrite: one clean line within the length cap that still obeys the mode.
@@ -299,9 +329,14 @@ pub fn validate_rewrite(
     Ok(t.to_string())
 }
 
-/// Validates a judge answer: exactly one of the listed part names.
+/// Validates a judge answer: exactly one of the listed part names, as the JSON object the
+/// schema asks for (`{"part": "handle"}`) or bare (`handle`: what a server without schema
+/// support, or an answer cached before the schema, may hold).
 pub fn validate_judge(parts: &[String], content: &str) -> Option<String> {
-    let t = content
+    let named = structured::string_field(content, "part");
+    let t = named
+        .as_deref()
+        .unwrap_or(content)
         .trim()
         .trim_matches(|c: char| c == '"' || c == '\'' || c == '.' || c.is_whitespace())
         .to_lowercase();
@@ -411,9 +446,13 @@ pub fn apply_llm(
                 let parts = lists.get(r.object_id.as_str()).cloned().unwrap_or_default();
                 let (sys, user) = judge_prompt(&row.text, &parts);
                 let payload = client.payload(&sys, &user);
-                row.judge_request_hash = Some(payload_hash(&payload));
-                match client.chat(&payload) {
+                let schema = judge_schema(&parts);
+                let first = structured::with_schema(&payload, JUDGE_SCHEMA, &schema);
+                row.judge_request_hash = Some(payload_hash(&first));
+                match client.chat_structured(&payload, JUDGE_SCHEMA, &schema) {
                     Ok(a) => {
+                        // The payload answered: without the schema where the server refused it.
+                        row.judge_request_hash = Some(a.hash.clone());
                         st.count_answer(&a);
                         match validate_judge(&parts, &a.content) {
                             Some(part) => {
@@ -468,17 +507,7 @@ pub fn planned_requests(
     rows: &[LanguageRecord],
 ) -> Vec<PlannedRequest> {
     let lists = part_lists(objects);
-    let payload = |sys: &str, user: &str| {
-        serde_json::json!({
-            "model": params.model,
-            "messages": [
-                {"role": "system", "content": sys},
-                {"role": "user", "content": user},
-            ],
-            "temperature": params.temperature,
-            "max_tokens": 120,
-        })
-    };
+    let payload = |sys: &str, user: &str| llm::chat_payload(params, sys, user);
     let mut out = Vec::new();
     for r in rows {
         let mut text = r.text.clone();
@@ -503,13 +532,16 @@ pub fn planned_requests(
         }
         if params.judge {
             let parts = lists.get(r.object_id.as_str()).cloned().unwrap_or_default();
-            let (sys, user) = judge_prompt(&text, &parts);
-            let p = payload(&sys, &user);
+            let p = judge_payload(params, &text, &parts);
             let hash = payload_hash(&p);
+            // Answered either way: with the schema, or without it from a server that refused it.
+            let (sys, user) = judge_prompt(&text, &parts);
+            let plain = payload_hash(&payload(&sys, &user));
             out.push(PlannedRequest {
                 purpose: "judge",
                 sentence_id: r.sentence_id.clone(),
-                cached: llm::read_cache(cache_dir, &hash).is_some(),
+                cached: llm::read_cache(cache_dir, &hash).is_some()
+                    || llm::read_cache(cache_dir, &plain).is_some(),
                 hash,
                 payload: p,
             });

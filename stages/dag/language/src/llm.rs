@@ -3,9 +3,12 @@
 //! request budget, and retries with exponential backoff and jitter on 429, 5xx, timeouts and
 //! malformed bodies (honouring Retry-After). The API key is held in memory only: it is not
 //! part of the payload, the cache key, the cache files, any error or any log line.
+//!
+//! Requests that expect JSON carry a JSON Schema ([`LlmClient::chat_structured`]); a server
+//! that refuses it is asked again without, once, and not asked with one again that build.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::Duration;
 
@@ -59,6 +62,24 @@ impl LlmError {
             | LlmError::Refused { attempts, .. } => *attempts,
         }
     }
+
+    /// The same error counting `more` requests sent before it (a refused schema request).
+    fn after(mut self, more: u32) -> Self {
+        match &mut self {
+            LlmError::Client(_) => {}
+            LlmError::Budget { attempts, .. }
+            | LlmError::Exhausted { attempts, .. }
+            | LlmError::Refused { attempts, .. } => *attempts += more,
+        }
+        self
+    }
+}
+
+/// Whether a status answering a request with `response_format` says the server does not take
+/// it: a client error other than a bad key (401), a forbidden model (403) or a rate limit
+/// (429), which say nothing about the schema and would fail the same way without it.
+fn refuses_schema(status: u16) -> bool {
+    (400..500).contains(&status) && !matches!(status, 401 | 403 | 429)
 }
 
 /// State shared by every client of one build: the concurrency bound and the budget.
@@ -69,6 +90,7 @@ pub struct Shared {
     max_in_flight: u32,
     sent: AtomicU64,
     budget: u64,
+    schemas_refused: AtomicBool,
 }
 
 impl Shared {
@@ -80,7 +102,14 @@ impl Shared {
             max_in_flight: max_in_flight.max(1),
             sent: AtomicU64::new(0),
             budget,
+            schemas_refused: AtomicBool::new(false),
         }
+    }
+
+    /// Whether the server refused a request carrying a JSON Schema during this build (the
+    /// build's structured requests are then sent without one).
+    pub fn refuses_schemas(&self) -> bool {
+        self.schemas_refused.load(Ordering::SeqCst)
     }
 
     /// Requests sent so far (retries included).
@@ -193,15 +222,46 @@ impl LlmClient {
 
     /// The chat-completions payload of a system + user prompt.
     pub fn payload(&self, system: &str, user: &str) -> serde_json::Value {
-        serde_json::json!({
-            "model": self.params.model,
-            "messages": [
-                {"role": "system", "content": system},
-                {"role": "user", "content": user},
-            ],
-            "temperature": self.params.temperature,
-            "max_tokens": 120,
-        })
+        chat_payload(&self.params, system, user)
+    }
+
+    /// Answers `plain` asking for JSON valid against `schema` (see
+    /// [`crate::structured::with_schema`]); `name` names the schema.
+    ///
+    /// The request with the schema is tried first (its cached answer, else the server). A
+    /// server that refuses it (a 4xx other than 401, 403 and 429) is asked `plain` once more, and the shared
+    /// state remembers it so the build's later requests go without the schema at once. Either
+    /// way the answer is cached under the payload it answered, and its `attempts` count every
+    /// request sent, the refused one included.
+    pub fn chat_structured(
+        &self,
+        plain: &serde_json::Value,
+        name: &str,
+        schema: &serde_json::Value,
+    ) -> Result<Answer, LlmError> {
+        let with = crate::structured::with_schema(plain, name, schema);
+        if !self.shared.refuses_schemas() {
+            return match self.chat(&with) {
+                Err(LlmError::Refused { status, attempts }) if refuses_schema(status) => {
+                    if !self.shared.schemas_refused.swap(true, Ordering::SeqCst) {
+                        tracing::warn!(
+                            status,
+                            "the LLM server refuses response_format json_schema: this build's \
+                             structured requests go without it, their answers parsed leniently"
+                        );
+                    }
+                    let mut a = self.chat(plain).map_err(|e| e.after(attempts))?;
+                    a.attempts += attempts;
+                    Ok(a)
+                }
+                other => other,
+            };
+        }
+        // An answer to the schema request cached by an earlier run stays good.
+        match self.cached(&payload_hash(&with)) {
+            Some(a) => Ok(a),
+            None => self.chat(plain),
+        }
     }
 
     fn cache_path(&self, hash: &str) -> PathBuf {
@@ -329,6 +389,20 @@ impl LlmClient {
             let _ = std::fs::remove_file(&tmp);
         }
     }
+}
+
+/// The chat-completions payload of a system + user prompt under `params` (what
+/// [`LlmClient::payload`] sends; also used to plan requests without a client).
+pub fn chat_payload(params: &LlmParams, system: &str, user: &str) -> serde_json::Value {
+    serde_json::json!({
+        "model": params.model,
+        "messages": [
+            {"role": "system", "content": system},
+            {"role": "user", "content": user},
+        ],
+        "temperature": params.temperature,
+        "max_tokens": 120,
+    })
 }
 
 /// Where a payload's answer is cached.

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-/// The manifest's `[language]` section.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// `[language]`: the sentences written per (object, part), offline or through an LLM.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct LanguageParams {
     /// Sentences written per (object, part) for each language mode.
@@ -35,7 +35,7 @@ impl Default for LanguageParams {
 }
 
 /// An OpenAI-compatible chat-completions backend.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct LlmParams {
     /// e.g. `https://api.openai.com/v1`; requests go to `<base_url>/chat/completions`.

@@ -12,7 +12,7 @@ pub const MAX_POINTS_PER_OBSERVATION: u32 = 1 << 22;
 /// Everything that shapes the rendered clouds. `Default` gives the paper's setup: 3 table
 /// placements x 4 viewpoints of 4,096 points plus one 10,000-point full cloud, seen by a
 /// RealSense-like 640x480 camera from 0.45-0.75 m.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RenderParams {
     /// Pinhole camera of every partial view (OpenCV convention, pixels).

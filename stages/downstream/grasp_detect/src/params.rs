@@ -6,7 +6,9 @@ use serde::{Deserialize, Serialize};
 use crate::DetectError;
 
 /// Which candidate generator runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Sampler {
     /// GPD / PointNetGPD style (the default): approach along a seed's inward normal, jaw
@@ -45,7 +47,7 @@ impl std::str::FromStr for Sampler {
 }
 
 /// How candidates are sampled on an observed cloud.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct DetectParams {
     /// The candidate generator.

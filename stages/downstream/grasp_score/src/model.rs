@@ -31,7 +31,7 @@ use langshape_cloud::{ball_query, farthest_point_sample};
 pub const INPUT_CHANNELS: usize = 6;
 
 /// Which point encoder the scorer uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub enum EncoderKind {
     /// Shared MLP + max-pool (PointNetGPD's encoder).
     #[serde(rename = "pointnet")]

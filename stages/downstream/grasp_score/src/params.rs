@@ -6,7 +6,9 @@ use serde::{Deserialize, Serialize};
 use crate::EncoderKind;
 
 /// Where the training examples come from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum ExampleSource {
     /// The build's labelled grasps (`grasps` with `grasp_labels`: sampled on the mesh and
@@ -32,7 +34,7 @@ impl std::str::FromStr for ExampleSource {
 }
 
 /// `[grasp_score]`: how `langshape train-scorer` trains; command-line flags override it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ScorerParams {
     /// part_wise or object_wise: whose train split supplies the examples.

@@ -6,7 +6,9 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 /// The grounding methods of the paper's Table I.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// LangPartGPD: frozen BERT-family sentence encoder, PointNet++, fusion MLP.
@@ -65,7 +67,9 @@ impl std::str::FromStr for Method {
 }
 
 /// Which cloud an example shows the model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum InputKind {
     /// one rendered camera view (the paper's setting)
@@ -100,8 +104,9 @@ impl std::str::FromStr for InputKind {
     }
 }
 
-/// The `[grounding]` section.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// `[grounding]`: how `langshape train-grounding` trains the grounding model; command-line
+/// flags override it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct GroundingParams {
     /// which grounding model to train

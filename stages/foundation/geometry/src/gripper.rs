@@ -26,7 +26,7 @@ pub enum GripperError {
 }
 
 /// Parallel-jaw gripper dimensions, metres (Robotiq-2F-85-like defaults from DESIGN.md).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct GripperConfig {
     /// Largest distance between the finger pads.

@@ -114,7 +114,7 @@ impl CloudKind {
 }
 
 /// Pinhole intrinsics (OpenCV convention, pixels).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Intrinsics {
     /// Image width, px.
     pub width: u32,

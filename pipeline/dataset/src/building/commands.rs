@@ -224,8 +224,8 @@ fn context_without_writing(
 }
 
 /// Prints a status as a table, one row per stage; with `dir`, also the quarantine total (and where
-/// its details are) and whether the build is finalized.
-pub fn print_status(s: &BuildStatus, dir: Option<&Path>) {
+/// its details are) and whether the build is finalized; a closed stdout stops it.
+pub fn print_status(s: &BuildStatus, dir: Option<&Path>) -> Result<(), crate::StdoutClosed> {
     crate::outln!(
         "dataset `{}`: {} objects in the source ({} rejected by the scan), {} shards",
         s.name,
@@ -271,6 +271,7 @@ pub fn print_status(s: &BuildStatus, dir: Option<&Path>) {
             s.finalized_note
         );
     }
+    Ok(())
 }
 
 /// Writes a procedural source tree of `per_category` objects for each of `categories` (every known

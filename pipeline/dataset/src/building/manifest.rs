@@ -23,8 +23,9 @@ pub enum ManifestError {
         /// The I/O error reading it.
         source: std::io::Error,
     },
-    /// The text is not valid TOML or does not fit the manifest's sections.
-    #[error("manifest {path} is not valid: {message}")]
+    /// The text is not valid TOML or does not fit the manifest's sections (an unknown key, a
+    /// wrong type); the message points at the reference of every key.
+    #[error("manifest {path} is not valid: {message}\n{REFERENCE_HINT}")]
     Parse {
         /// The manifest's path.
         path: PathBuf,
@@ -43,6 +44,11 @@ pub enum ManifestError {
         problem: String,
     },
 }
+
+/// Where every key of every section is listed with its default: named by the errors of an
+/// unknown key or a wrong type.
+pub const REFERENCE_HINT: &str =
+    "(every key with its default: `langshape manifest --defaults`, or manifests/full.toml)";
 
 /// A parsed and validated build manifest: one field per TOML section, every section but `[build]`
 /// and `[source]` defaulted when absent.
@@ -83,20 +89,52 @@ pub struct Manifest {
     /// `[grasp_label]`: the MuJoCo trials that label grasps.
     #[serde(default)]
     pub grasp_label: langshape_grasp_label::LabelParams,
-    /// The downstream grounding model (`langshape train-grounding`); no dataset stage reads it.
-    #[serde(default)]
-    pub grounding: langshape_grounding::GroundingParams,
-    /// The downstream grasp scorer (`langshape train-scorer`).
-    #[serde(default)]
-    pub grasp_score: langshape_grasp_score::ScorerParams,
-    /// Downstream grasp detection on observed clouds (`langshape grasp`,
-    /// `benchmark-grasping`).
-    #[serde(default)]
-    pub grasp_detect: langshape_grasp_detect::DetectParams,
+    /// `[grounding]`, the downstream grounding model (`langshape train-grounding`), untyped:
+    /// no dataset stage reads it; the downstream application types and checks it.
+    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    #[serde(deserialize_with = "untyped_section")]
+    pub grounding: toml::Table,
+    /// `[grasp_score]`, the downstream grasp scorer (`langshape train-scorer`), untyped.
+    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    #[serde(deserialize_with = "untyped_section")]
+    pub grasp_score: toml::Table,
+    /// `[grasp_detect]`, downstream grasp detection on observed clouds (`langshape grasp`,
+    /// `benchmark-grasping`), untyped.
+    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    #[serde(deserialize_with = "untyped_section")]
+    pub grasp_detect: toml::Table,
+}
+
+/// A downstream section read as it stands, from a manifest's TOML or from a build's
+/// `dataset.json`, where an earlier build recorded the typed section with `null` for an unset
+/// key: nulls are dropped (TOML has none), so such a build still opens.
+fn untyped_section<'de, D: serde::Deserializer<'de>>(d: D) -> Result<toml::Table, D::Error> {
+    fn drop_nulls(v: serde_json::Value) -> Option<serde_json::Value> {
+        use serde_json::Value;
+        match v {
+            Value::Null => None,
+            Value::Object(m) => Some(Value::Object(
+                m.into_iter()
+                    .filter_map(|(k, v)| drop_nulls(v).map(|v| (k, v)))
+                    .collect(),
+            )),
+            Value::Array(a) => Some(Value::Array(a.into_iter().filter_map(drop_nulls).collect())),
+            other => Some(other),
+        }
+    }
+    let v = serde_json::Value::deserialize(d)?;
+    let v = drop_nulls(v).unwrap_or_else(|| serde_json::Value::Object(Default::default()));
+    match toml::Value::try_from(v).map_err(serde::de::Error::custom)? {
+        toml::Value::Table(t) => Ok(t),
+        other => Err(serde::de::Error::custom(format!(
+            "expected a table, got a {}",
+            other.type_str()
+        ))),
+    }
 }
 
 /// `[build]`: what identifies a build and how it is cut into shards.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct BuildSection {
     /// A name for the dataset (`tiny`, `full`).
@@ -108,7 +146,7 @@ pub struct BuildSection {
 }
 
 /// Where objects come from.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum SourceSection {
     /// The embedded generator, written into `DIR/source/` in the ShapeNet layouts and read
@@ -161,7 +199,9 @@ fn one() -> u32 {
 }
 
 /// The ShapeNet-part release of a `shapenet` source (`variant = "v0"` or `"normal"`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum PartVariantName {
     /// `shapenetcore_partanno_segmentation_benchmark_v0` (`.pts` + `.seg`); the default.
@@ -172,7 +212,7 @@ pub enum PartVariantName {
 }
 
 /// The dataset's description on the hubs: the card's front matter and `croissant.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct CardSection {
     /// The name the hubs show; `<build.name>: a LangSHAPE-style dataset` when absent.
@@ -196,7 +236,7 @@ impl Default for CardSection {
 }
 
 /// Output tuning.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutputSection {
     /// Objects per Parquet row group in the `clouds` table (13 rows each).
@@ -245,10 +285,18 @@ impl Manifest {
 
     /// Parses and validates manifest text (`path` is only used in messages).
     pub fn parse(path: &Path, text: &str) -> Result<Self, ManifestError> {
+        // Checked first: a removed key of an untyped downstream section parses fine here.
+        if let Some((key, problem)) = removed_key(text) {
+            return Err(ManifestError::Invalid {
+                path: path.to_path_buf(),
+                key,
+                problem,
+            });
+        }
         let mut m: Manifest = toml::from_str(text).map_err(|e| {
             // `[source]` is an internally tagged enum: serde buffers it before choosing the
             // variant, so toml's error loses the key and points at the section. Name it here.
-            match removed_key(text).or_else(|| diagnose_source(text)) {
+            match diagnose_source(text) {
                 Some((key, problem)) => ManifestError::Invalid {
                     path: path.to_path_buf(),
                     key,
@@ -394,24 +442,6 @@ impl Manifest {
         self.grasp_label
             .validate()
             .map_err(|e| bad("grasp_label", e.to_string()))?;
-        self.grounding.validate().map_err(|e| bad("grounding", e))?;
-        self.grasp_score
-            .validate()
-            .map_err(|e| bad("grasp_score", e))?;
-        self.grasp_detect
-            .validate()
-            .map_err(|e| bad("grasp_detect", e.to_string()))?;
-        for mode in &self.grounding.modes {
-            if langshape_language::Mode::parse(mode).is_none() {
-                return Err(bad(
-                    "grounding.modes",
-                    format!(
-                        "`{mode}` is not a language mode (expected one of {})",
-                        langshape_language::Mode::ALL.map(|m| m.as_str()).join(", ")
-                    ),
-                ));
-            }
-        }
         // A user gripper's MJCF is compiled now, so a wrong file or adapter fails before work.
         if let Some(u) = &self.grasp_label.user_gripper {
             u.load()
@@ -551,7 +581,7 @@ fn diagnose_source(text: &str) -> Option<(String, String)> {
                 return Some((
                     name,
                     format!(
-                        "is not a key of a `{kind}` source (known: kind, {})",
+                        "is not a key of a `{kind}` source (known: kind, {}) {REFERENCE_HINT}",
                         known.join(", ")
                     ),
                 ));
@@ -603,6 +633,8 @@ categories = ["mug", "knife"]
             .unwrap_err()
             .to_string();
         assert!(e.contains("points_per_veiw"), "{e}");
+        assert!(e.contains("langshape manifest --defaults"), "{e}");
+        assert!(e.contains("manifests/full.toml"), "{e}");
     }
 
     #[test]

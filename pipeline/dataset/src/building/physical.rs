@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 /// Real tabletop sizes: the range of the longest bounding-box side of each category, metres.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ScaleRanges {
     /// Longest-side range of an airplane, [min, max] metres.
@@ -114,8 +114,9 @@ pub const DEFAULT_MASS_KG: [(&str, [f64; 2]); 16] = [
     ("table", [0.3, 1.5]),
 ];
 
-/// `[mass]`: per category name, a [min, max] kg range replacing [`DEFAULT_MASS_KG`]'s.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+/// `[mass]`: per category name, the [min, max] kg mass of its objects at their `[scale]`
+/// size, replacing [`DEFAULT_MASS_KG`]'s.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(transparent)]
 pub struct MassRanges(pub BTreeMap<String, [f64; 2]>);
 

@@ -539,8 +539,8 @@ fn run_in(opts: &BenchOptions, root: &Path) -> Result<BenchReport, ThroughputErr
     })
 }
 
-/// The human-readable report.
-pub fn print(report: &BenchReport) {
+/// The human-readable report; a closed stdout stops it.
+pub fn print(report: &BenchReport) -> Result<(), crate::StdoutClosed> {
     crate::outln!(
         "bench {} (commit {}), load average before {} / after {}",
         report.manifest,
@@ -632,6 +632,7 @@ pub fn print(report: &BenchReport) {
         "\nper core: {:.3} CPU s per object (first configuration)",
         report.cpu_seconds_per_object
     );
+    Ok(())
 }
 
 /// Writes the report as pretty JSON.

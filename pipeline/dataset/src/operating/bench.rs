@@ -94,10 +94,10 @@ pub fn run(per_category: u32, seed: u64, repeats: u32) -> Result<(), DatasetErro
     let mut totals = Totals::default();
     for category in &CATEGORIES {
         for i in 0..per_category {
-            bench_object(category, i, seed, repeats, &settings, &mut totals);
+            bench_object(category, i, seed, repeats, &settings, &mut totals)?;
         }
     }
-    print_totals(&totals);
+    print_totals(&totals)?;
     Ok(())
 }
 
@@ -109,7 +109,7 @@ fn bench_object(
     repeats: u32,
     settings: &Settings,
     totals: &mut Totals,
-) {
+) -> Result<(), crate::StdoutClosed> {
     let (gen_s, obj) = best_of(1, || {
         langshape_source::generate::procedural_tree_object(seed, category, i)
     });
@@ -138,7 +138,7 @@ fn bench_object(
         Ok(t) => t.face_labels.labels,
         Err(e) => {
             crate::outln!("{:<11} label transfer failed: {e}", category.name);
-            return;
+            return Ok(());
         }
     };
     let (r_s, rendered) = best_of(repeats, || {
@@ -155,7 +155,7 @@ fn bench_object(
         Ok(c) => c,
         Err(e) => {
             crate::outln!("{:<11} render failed: {e}", category.name);
-            return;
+            return Ok(());
         }
     };
     // Grasp sampling on every part, with the render's placements for reachability.
@@ -193,7 +193,7 @@ fn bench_object(
         }
     };
     let (v_s, trial_ms, success) = match &grasps {
-        Ok(parts) => bench_labels(category, &mesh, parts, repeats, settings, totals),
+        Ok(parts) => bench_labels(category, &mesh, parts, repeats, settings, totals)?,
         Err(_) => (f64::NAN, f64::NAN, f64::NAN),
     };
     let g_part = g_s / parts.len().max(1) as f64;
@@ -216,6 +216,7 @@ fn bench_object(
     add(&mut totals.transfer_s, t_s);
     add(&mut totals.render_s, r_s);
     totals.objects += 1;
+    Ok(())
 }
 
 /// MuJoCo labels on one core: the decomposition (uncached, with the cuts for the sampled
@@ -228,7 +229,7 @@ fn bench_labels(
     repeats: u32,
     settings: &Settings,
     totals: &mut Totals,
-) -> (f64, f64, f64) {
+) -> Result<(f64, f64, f64), crate::StdoutClosed> {
     let poses: Vec<_> = parts
         .iter()
         .flat_map(|p| p.grasps.iter())
@@ -271,14 +272,14 @@ fn bench_labels(
         }
         Err(e) => {
             crate::outln!("{:<11} grasp-label scene failed: {e}", category.name);
-            return (v_s, f64::NAN, f64::NAN);
+            return Ok((v_s, f64::NAN, f64::NAN));
         }
     };
     let Ok(mut data) = scene.make_data() else {
-        return (v_s, f64::NAN, f64::NAN);
+        return Ok((v_s, f64::NAN, f64::NAN));
     };
     if poses.is_empty() {
-        return (v_s, f64::NAN, f64::NAN);
+        return Ok((v_s, f64::NAN, f64::NAN));
     }
     let t = Instant::now();
     let outcomes: Vec<_> = poses
@@ -294,15 +295,15 @@ fn bench_labels(
     totals.trial_s += secs;
     totals.trials += poses.len() as u64;
     totals.successes += ok as u64;
-    (
+    Ok((
         v_s,
         secs / poses.len() as f64 * 1e3,
         ok as f64 / poses.len() as f64,
-    )
+    ))
 }
 
 /// The summary lines under the per-object table.
-fn print_totals(t: &Totals) {
+fn print_totals(t: &Totals) -> Result<(), crate::StdoutClosed> {
     if t.objects > 0 {
         let n = f64::from(t.objects);
         crate::outln!(
@@ -340,4 +341,5 @@ fn print_totals(t: &Totals) {
             t.initial_penetrations
         );
     }
+    Ok(())
 }
