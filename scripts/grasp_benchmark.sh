@@ -14,10 +14,13 @@
 # 24-epoch run.
 # Tables land in docs/results/grounding-table1-eN-SPLIT.{txt,json},
 # docs/results/grasp-table4-learned-eN-SPLIT.txt (and -breakdown.txt: failure reasons, region
-# precision) and docs/results/grasp-table4-oracle-SPLIT.txt; every instruction's outcome in
-# build/NAME-models/*.json.
+# precision, coverage) and docs/results/grasp-table4-oracle-SPLIT.txt (and -breakdown.txt);
+# every instruction's outcome in build/NAME-models/*.json.
 #
-# Usage: [EPOCHS=N] bash scripts/grasp_benchmark.sh [MANIFEST [SPLIT...]]
+# ONLY=oracle skips the two models and runs the oracle benchmark alone (about 4 minutes a
+# split): the detection and execution side, and part grounding's coverage of the part.
+#
+# Usage: [EPOCHS=N] [ONLY=oracle] bash scripts/grasp_benchmark.sh [MANIFEST [SPLIT...]]
 #        (default splits: part_wise object_wise)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -40,7 +43,16 @@ if [ ! -d "$data" ]; then
   exit 1
 fi
 mkdir -p "$models" docs/results
+only=${ONLY:-all}
+case "$only" in all|oracle) ;; *) echo "ONLY=$only: use ONLY=oracle (or leave it unset)" >&2; exit 2 ;; esac
 for split in "${splits[@]}"; do
+  if [ "$only" = oracle ]; then
+    "$bin" benchmark-grasping "$manifest" --data "$data" --split-mode "$split" \
+      --json "$models/grasp-table4-oracle-$split.json" | tee "docs/results/grasp-table4-oracle-$split.txt"
+    .tools/venv/bin/python scripts/table4_breakdown.py "$models/grasp-table4-oracle-$split.json" \
+      | tee "docs/results/grasp-table4-oracle-$split-breakdown.txt"
+    continue
+  fi
   grounding=$models/langpartgpd-$split
   scorer=$models/scorer-$split
   tag=e$epochs-$split
@@ -64,4 +76,6 @@ for split in "${splits[@]}"; do
     | tee "docs/results/grasp-table4-learned-$tag-breakdown.txt"
   "$bin" benchmark-grasping "$manifest" --data "$data" --split-mode "$split" \
     --json "$models/grasp-table4-oracle-$split.json" | tee "docs/results/grasp-table4-oracle-$split.txt"
+  .tools/venv/bin/python scripts/table4_breakdown.py "$models/grasp-table4-oracle-$split.json" \
+    | tee "docs/results/grasp-table4-oracle-$split-breakdown.txt"
 done

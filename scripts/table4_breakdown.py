@@ -88,6 +88,41 @@ def breakdown(path):
     else:
         print(f"  region: none of {len(seen)} instructions has one")
     no_candidate_by_part(report)
+    coverage_by_part(report)
+
+
+def coverage_by_part(report, shown=12):
+    """Part grounding's coverage (reports from 2026-12-25 on): the share of instructions with a
+    candidate whose contacts both lie on the instructed part, overall and for the parts that
+    have it least, and why the detections turned trials down, summed."""
+    part_rows = [i for i, row in enumerate(report["rows"])
+                 if row["area"] == "part_grounding" and not row["one_best_part"]]
+    if not part_rows:
+        return
+    first = part_rows[0]
+    total, covered, rejected = Counter(), Counter(), Counter()
+    for ins in report["instructions"]:
+        category = ins.get("category") or ins["object_id"].split("/")[0]
+        key = f"{category} {ins['part_name']}"
+        for o in ins["outcomes"]:
+            if o["row"] != first or "candidates_on_part" not in o:
+                continue
+            total[key] += 1
+            covered[key] += o["candidates_on_part"] > 0
+            rejected.update(o["rejected"])
+    if not total:
+        return
+    n, c = sum(total.values()), sum(covered.values())
+    print(f"  coverage ({describe(report['rows'][first])}): {c} of {n} instructions "
+          f"({100 * c / n:.1f}%) have a candidate on the instructed part")
+    ranked = sorted((k for k in total if covered[k] < total[k]),
+                    key=lambda k: (covered[k] / total[k], -total[k], k))
+    if ranked:
+        listed = ", ".join(f"{k} {covered[k]}/{total[k]}" for k in ranked[:shown])
+        more = f" (and {len(ranked) - shown} more parts)" if len(ranked) > shown else ""
+        print(f"  coverage, lowest parts: {listed}{more}")
+    reasons = ", ".join(f"{k} {v}" for k, v in rejected.most_common() if v)
+    print(f"  rejected (trials and approaches, summed): {reasons}")
 
 
 def no_candidate_by_part(report, shown=8):

@@ -176,3 +176,26 @@ fn the_dataset_application_compiles_no_model_crate() {
         );
     }
 }
+
+/// The end-to-end tests are modules of one binary (tests/main.rs): a file under tests/ that
+/// main.rs does not name would never compile or run.
+#[test]
+fn every_test_file_is_a_module_of_the_test_binary() {
+    let dir = repo().join("tests");
+    let main = std::fs::read_to_string(dir.join("main.rs")).unwrap();
+    let mut missing = Vec::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let Some(stem) = path.file_stem().and_then(|s| s.to_str()) else {
+            continue;
+        };
+        let is_rs = path.extension().is_some_and(|e| e == "rs");
+        if is_rs && stem != "main" && !main.lines().any(|l| l.trim() == format!("mod {stem};")) {
+            missing.push(stem.to_string());
+        }
+    }
+    assert!(
+        missing.is_empty(),
+        "tests/main.rs has no `mod` line for {missing:?}: add `mod NAME;` there"
+    );
+}

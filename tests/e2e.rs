@@ -5,8 +5,7 @@
 // Test helpers outside #[test] functions fail loudly by design.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod support;
-use support::*;
+use crate::support::*;
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -610,7 +609,14 @@ fn normal_variant_of_the_annotations_builds_the_same_objects() {
 #[test]
 fn build_samples_grasps_on_every_part_with_contacts_on_that_part() {
     let tmp = tempfile::tempdir().unwrap();
-    let m = manifest(tmp.path(), "grasps", &["mug", "knife", "table"], 2, "");
+    // An empty [grasp_sample]: the default 60 grasps per part.
+    let m = manifest(
+        tmp.path(),
+        "grasps",
+        &["mug", "knife", "table"],
+        2,
+        "[grasp_sample]\n",
+    );
     let out = tmp.path().join("out");
     ok(&["build", m.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     let objects: Vec<langshape_schema::ObjectRecord> = read_rows(

@@ -8,8 +8,7 @@
 // Test helpers outside #[test] functions fail loudly by design.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod support;
-use support::*;
+use crate::support::*;
 
 use std::path::Path;
 

@@ -8,9 +8,8 @@
 // Test helpers outside #[test] functions fail loudly by design.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod support;
-
-use support::{err, langshape, ok};
+use crate::support;
+use crate::support::{err, langshape, ok};
 
 fn meta(model: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(model.join("checkpoint.json")).unwrap()).unwrap()

@@ -5,11 +5,10 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod support;
-
 use std::path::{Path, PathBuf};
 
-use support::{assert_same_outputs, langshape, ok, stdout_and_stderr};
+use crate::support;
+use crate::support::{assert_same_outputs, langshape, ok, stdout_and_stderr};
 
 const TABLES: [&str; 8] = [
     "objects",

@@ -10,11 +10,9 @@
 // Test helpers outside #[test] functions fail loudly by design.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod support;
-
+use crate::support::{build_ok, langshape, manifest, ok, read_rows, stdout_and_stderr};
 use langshape_geometry::pose_from_row_major;
 use langshape_schema::CloudKind;
-use support::{build_ok, langshape, manifest, ok, read_rows, stdout_and_stderr};
 
 #[test]
 fn train_resume_eval_and_score_on_a_one_mug_build() {

@@ -7,12 +7,10 @@
 // Test helpers outside #[test] functions fail loudly by design.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod support;
-
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use support::*;
+use crate::support::*;
 
 const KEY_ENV: &str = "LANGSHAPE_TEST_DRAFT_KEY";
 

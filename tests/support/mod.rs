@@ -62,8 +62,9 @@ pub fn err(args: &[&str]) -> String {
 }
 
 /// A small procedural manifest: `cats` categories, one object each, seed 11. Robust trials
-/// are off unless `extra` sets them (they multiply the label stage's cost by K + 1; the tests
-/// of robust labels turn them on).
+/// are off and parts get 12 grasps unless `extra` sets `[grasp_label.robust]` or
+/// `[grasp_sample]` (robust trials multiply the label stage's cost by K + 1; the tests of
+/// robust labels and of the sampler's counts set their own).
 pub fn manifest(dir: &Path, name: &str, cats: &[&str], shards: u32, extra: &str) -> PathBuf {
     manifest_seeded(dir, name, cats, shards, 11, extra)
 }
@@ -83,8 +84,16 @@ pub fn manifest_seeded(
     } else {
         "\n[grasp_label.robust]\ntrials = 0\n"
     };
+    // 12 grasps per part unless the test sets its own: the MuJoCo trials are most of a
+    // small build's time, and what these tests check (bytes, resumes, files, messages) does
+    // not depend on how many grasps a part has.
+    let sample = if extra.contains("[grasp_sample]") {
+        ""
+    } else {
+        "\n[grasp_sample]\ngrasps_per_part = 12\n"
+    };
     let text = format!(
-        "[build]\nname = \"{name}\"\nseed = {seed}\nshards = {shards}\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [{}]\n{extra}\n{robust}",
+        "[build]\nname = \"{name}\"\nseed = {seed}\nshards = {shards}\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [{}]\n{extra}\n{robust}{sample}",
         list.join(", ")
     );
     let p = dir.join(format!("{name}.toml"));

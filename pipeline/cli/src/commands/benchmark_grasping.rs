@@ -22,7 +22,7 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = SplitArg::Test)]
     pub split: SplitArg,
     /// Language mode of the rows without one_best_part.
-    #[arg(long, value_enum, default_value_t = ModeArg::PartObjectFragment)]
+    #[arg(long, value_enum, default_value_t = ModeArg(langshape_language::Mode::PartObjectFragment))]
     pub mode: ModeArg,
     /// At most this many instructions per set (mode / one_best_part), in seeded order
     /// (default: all).

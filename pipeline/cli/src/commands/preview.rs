@@ -26,7 +26,7 @@ pub struct Args {
     #[arg(long)]
     pub part: Option<String>,
     /// Language mode of the caption sentence.
-    #[arg(long, value_enum, default_value_t = ModeArg::KnownAll)]
+    #[arg(long, value_enum, default_value_t = ModeArg(langshape_language::Mode::KnownAll))]
     pub mode: ModeArg,
     /// Grasps drawn at most, balanced between successes and failures.
     #[arg(long, default_value_t = 8, value_name = "N")]

@@ -4,6 +4,8 @@
 //! string (the manifest keys the flags override are strings).
 
 use clap::ValueEnum;
+use clap::builder::PossibleValue;
+use langshape_language::Mode;
 
 /// Which split column selects the examples (`splits` table).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -52,38 +54,36 @@ impl SplitArg {
     }
 }
 
-/// A language mode: what a sentence names and what it hides.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-#[value(rename_all = "snake_case")]
-pub enum ModeArg {
-    /// Any template; nothing hidden.
-    FullData,
-    /// Object name, part name and an affordance or intention.
-    KnownAll,
-    /// The part is named, the object is not.
-    PartKnownObjectUnknown,
-    /// The object is named, no part is.
-    PartUnknownObjectKnown,
-    /// Only the affordance or intention.
-    PartUnknownObjectUnknown,
-    /// A short noun phrase naming the object and the part.
-    PartObjectFragment,
-    /// Only the category's best part, named with the object.
-    OneBestPart,
+/// A language mode as a flag value: the language crate's own [`Mode`], so the spellings and
+/// the list of modes have one source.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ModeArg(pub Mode);
+
+/// Every mode, in [`Mode::ALL`]'s order (clap lists them so in `--help`).
+const MODE_ARGS: [ModeArg; Mode::ALL.len()] = {
+    let mut out = [ModeArg(Mode::FullData); Mode::ALL.len()];
+    let mut i = 0;
+    while i < out.len() {
+        out[i] = ModeArg(Mode::ALL[i]);
+        i += 1;
+    }
+    out
+};
+
+impl ValueEnum for ModeArg {
+    fn value_variants<'a>() -> &'a [Self] {
+        &MODE_ARGS
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(self.0.as_str()).help(self.0.summary()))
+    }
 }
 
 impl ModeArg {
     /// The mode's name, as the `language` table and the manifest spell it.
     pub fn as_str(self) -> &'static str {
-        match self {
-            Self::FullData => "full_data",
-            Self::KnownAll => "known_all",
-            Self::PartKnownObjectUnknown => "part_known_object_unknown",
-            Self::PartUnknownObjectKnown => "part_unknown_object_known",
-            Self::PartUnknownObjectUnknown => "part_unknown_object_unknown",
-            Self::PartObjectFragment => "part_object_fragment",
-            Self::OneBestPart => "one_best_part",
-        }
+        self.0.as_str()
     }
 
     /// The names of `modes`, in the order given.

@@ -653,7 +653,7 @@ mod tests {
         let manifest = dir.path().join("m.toml");
         std::fs::write(
             &manifest,
-            "[build]\nname = \"t\"\nseed = 3\nshards = 1\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\"]\n",
+            "[build]\nname = \"t\"\nseed = 3\nshards = 1\n\n[source]\nkind = \"procedural\"\nper_category = 1\ncategories = [\"mug\"]\n\n[grasp_sample]\ngrasps_per_part = 6\n\n[grasp_label.robust]\ntrials = 0\n",
         )
         .unwrap();
         let run = run_child(&manifest, &dir.path().join("out"), 1, 2).unwrap();

@@ -347,6 +347,11 @@ pub(crate) fn run_instruction(
             &mut rng,
         )?;
         let on_part = |i: usize| labels.get(i) == Some(&ins.part_label);
+        let candidates_on_part = det
+            .candidates
+            .iter()
+            .filter(|c| on_part(c.contact_a) && on_part(c.contact_b))
+            .count() as u32;
         let trials_to_part = cloud.trials_to_first(
             &det,
             area_region,
@@ -415,6 +420,8 @@ pub(crate) fn run_instruction(
                 failure: exec.as_ref().and_then(|e| e.failure.clone()),
                 finger_parts: exec.as_ref().map_or([None; 2], |e| e.finger_parts),
                 mesh_check: exec.as_ref().map(|e| e.mesh_check),
+                candidates_on_part,
+                rejected: det.rejected,
             });
         }
     }

@@ -8,6 +8,7 @@ use langshape_grasp_detect::ConfigMetrics;
 use langshape_grasp_detect::Configuration;
 use langshape_grasp_detect::DetectParams;
 use langshape_grasp_detect::InstructionOutcome;
+use langshape_grasp_detect::SamplingArea;
 use langshape_grasp_detect::Selection;
 use langshape_grasp_detect::relative_increase;
 use langshape_grasp_detect::summarize;
@@ -93,6 +94,11 @@ pub struct ConfigOutcome {
     /// hand comes from the trial's convex decomposition, one that collides from geometry
     /// the view did not show.
     pub mesh_check: Option<&'static str>,
+    /// Candidates with both contacts on the instructed part by the view's labels: the
+    /// detector's coverage of the part counts instructions with at least one.
+    pub candidates_on_part: u32,
+    /// Why the detection's other trials and approaches were turned down.
+    pub rejected: langshape_grasp_detect::Rejections,
 }
 
 /// One instruction of the benchmark.
@@ -265,7 +271,44 @@ pub fn print_table(r: &BenchReport) -> Result<(), langshape_dataset::StdoutClose
             paper
         );
     }
+    for (row, (covered, total)) in part_coverage(r) {
+        let c = &r.rows[row].config;
+        langshape_dataset::outln!(
+            "  coverage: {}{}: {covered} of {total} instructions ({:.1}%) have a candidate with both contacts on the instructed part",
+            c.area.as_str(),
+            if c.one_best_part {
+                ", one_best_part"
+            } else {
+                ""
+            },
+            100.0 * covered as f64 / total.max(1) as f64
+        );
+    }
     Ok(())
+}
+
+/// For each part-grounding row with highest-score selection (its candidates are those of
+/// every selection in its area): (row index, (instructions with a candidate on the
+/// instructed part, instructions)).
+pub fn part_coverage(r: &BenchReport) -> Vec<(usize, (u32, u32))> {
+    r.rows
+        .iter()
+        .enumerate()
+        .filter(|(_, row)| {
+            row.config.area == SamplingArea::PartGrounding
+                && row.config.selection == Selection::HighestScore
+        })
+        .map(|(i, _)| {
+            let mut counts = (0u32, 0u32);
+            for o in r.instructions.iter().flat_map(|ins| &ins.outcomes) {
+                if o.row == i {
+                    counts.1 += 1;
+                    counts.0 += u32::from(o.candidates_on_part > 0);
+                }
+            }
+            (i, counts)
+        })
+        .collect()
 }
 
 /// Writes the report as pretty JSON.

@@ -39,6 +39,20 @@ impl Mode {
         Mode::OneBestPart,
     ];
 
+    /// One line on what the mode's sentences name and hide (the CLI's `--help` for its
+    /// value).
+    pub fn summary(&self) -> &'static str {
+        match self {
+            Mode::FullData => "Any template; nothing hidden.",
+            Mode::KnownAll => "Object name, part name and an affordance or intention.",
+            Mode::PartKnownObjectUnknown => "The part is named, the object is not.",
+            Mode::PartUnknownObjectKnown => "The object is named, no part is.",
+            Mode::PartUnknownObjectUnknown => "Only the affordance or intention.",
+            Mode::PartObjectFragment => "A short noun phrase naming the object and the part.",
+            Mode::OneBestPart => "Only the category's best part, named with the object.",
+        }
+    }
+
     /// The mode's snake_case name, as serialised.
     pub fn as_str(&self) -> &'static str {
         match self {

@@ -11,6 +11,7 @@ use langshape_geometry::directions::{in_cone, perpendicular};
 
 use crate::detect::Task;
 use crate::normals::p64;
+use crate::table_stop::FingertipHeight;
 use crate::{CloudScene, DetectParams, Detection, Rejections};
 
 /// The points of one candidate hand orientation, in seed-centred grasp axes: (index, x, y,
@@ -20,9 +21,9 @@ struct Local {
     g: [f64; 3],
 }
 
-/// A hand pose of one trial whose closing region fits: `step` counts from the deepest.
+/// A hand pose of one trial whose closing region fits, `depth_m` past the seed.
 struct HandPose {
-    step: u32,
+    depth_m: f64,
     k: u32,
     angle: f64,
     y: nalgebra::Vector3<f64>,
@@ -50,7 +51,8 @@ struct ClosingBox {
     hold_x: f64,
 }
 
-fn crop(local: &[Local], depth_m: f64, b: &ClosingBox) -> Crop {
+/// `hold_x`: points at or behind it (grasp x) count as held.
+fn crop(local: &[Local], depth_m: f64, b: &ClosingBox, hold_x: f64) -> Crop {
     let mut c = Crop {
         held: 0,
         min_y: f64::INFINITY,
@@ -64,7 +66,7 @@ fn crop(local: &[Local], depth_m: f64, b: &ClosingBox) -> Crop {
         if x < b.x_lo || x > b.x_hi || p.g[1].abs() > b.half_y || p.g[2].abs() > b.half_z {
             continue;
         }
-        if x <= b.hold_x {
+        if x <= hold_x {
             c.held += 1;
         }
         if p.g[1] < c.min_y {
@@ -178,8 +180,8 @@ fn closing_fits(
 /// does not depend on the sort's stability.
 fn sort_deepest_first(poses: &mut [HandPose]) {
     poses.sort_by(|p, q| {
-        p.step
-            .cmp(&q.step)
+        q.depth_m
+            .total_cmp(&p.depth_m)
             .then(q.crop.held.cmp(&p.crop.held))
             .then(p.k.cmp(&q.k))
     });
@@ -222,7 +224,7 @@ impl CloudScene<'_> {
             // pushed in as far as it goes, GPD's rule, over all jaw angles.
             self.fitting_poses(task, &sweep, &seed, start, &mut buf, &mut out.rejected);
             sort_deepest_first(&mut buf.poses);
-            if self.keep_free_hands(task, &sweep, &seed, &mut buf, out) == 0 {
+            if self.keep_free_hands(task, &seed, &mut buf, out) == 0 {
                 out.rejected.no_free_approach += 1;
             }
         }
@@ -264,6 +266,12 @@ impl CloudScene<'_> {
         let (a, x) = (seed.a, seed.x);
         let y0 = perpendicular(&x);
         let z0 = x.cross(&y0);
+        let tips = if params.table_stops_hold {
+            task.world_from_cloud
+                .map(|w| FingertipHeight::new(w, &a, task.gripper, params))
+        } else {
+            None
+        };
         poses.clear();
         for k in 0..n_angles {
             let angle = ((start + k) % n_angles) as f64 * std::f64::consts::PI / n_angles as f64;
@@ -277,13 +285,29 @@ impl CloudScene<'_> {
                     g: [d.dot(&x), d.dot(&y), d.dot(&z)],
                 }
             }));
-            for s in 0..=sweep.steps {
-                let c = crop(local, sweep.depth_m(s), &sweep.closing_box);
+            let tips = tips.map(|t| t.along(&x, &y, &z));
+            // The depth steps, then (for a hand the table stops) the depth that brings the
+            // fingertips down to the table: a part thinner than a step still gets the pads.
+            let stop =
+                tips.and_then(|t| t.stop_depth_m(sweep.depth_m(sweep.steps), sweep.deepest_m));
+            for s in 0..=sweep.steps + 1 {
+                let depth = match (s <= sweep.steps, stop) {
+                    (true, _) => sweep.depth_m(s),
+                    (false, Some(d)) => d,
+                    (false, None) => break,
+                };
+                let hold_x = match tips {
+                    Some(t) if t.lowest_m(depth + params.depth_step_m) < t.clearance_m + 1e-9 => {
+                        sweep.closing_box.x_hi
+                    }
+                    _ => sweep.closing_box.hold_x,
+                };
+                let c = crop(local, depth, &sweep.closing_box, hold_x);
                 if !closing_fits(&c, eligible, params, max_open, rej) {
                     continue;
                 }
                 poses.push(HandPose {
-                    step: s,
+                    depth_m: depth,
                     k: k as u32,
                     angle,
                     y,
@@ -300,7 +324,6 @@ impl CloudScene<'_> {
     fn keep_free_hands(
         &self,
         task: &Task<'_>,
-        sweep: &DepthSweep,
         seed: &Seed,
         buf: &mut TrialBuffers,
         out: &mut Detection,
@@ -323,7 +346,7 @@ impl CloudScene<'_> {
             }
             let c = &p.crop;
             let width = c.max_y - c.min_y;
-            let depth = sweep.depth_m(p.step);
+            let depth = p.depth_m;
             let centre = a + x * depth + p.y * (0.5 * (c.min_y + c.max_y));
             let cloud_from_grasp = Pose::from_parts(
                 Translation3::from(centre.coords),

@@ -24,6 +24,7 @@ mod metrics;
 mod normals;
 mod params;
 mod select;
+mod table_stop;
 
 pub use detect::{Candidate, CloudScene, Detection, Rejections, STAGE};
 pub use metrics::{ConfigMetrics, InstructionOutcome, finger_part, relative_increase, summarize};

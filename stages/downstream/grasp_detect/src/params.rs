@@ -91,6 +91,13 @@ pub struct DetectParams {
     /// line (grasp x <= -this): a pose whose part only reaches the fingertips slips or, on
     /// a single view, hides a wider unobserved body right under them.
     pub min_hold_depth_m: f64,
+    /// Closing region: a hand that the table stops (one `depth_step_m` deeper would put a
+    /// fingertip below it) holds every point between its pads, not only those
+    /// `min_hold_depth_m` behind the bite line. A part lying on the table (a knife's blade, a
+    /// pistol's grip, a cap's visor) cannot reach deeper into the jaw than the table lets the
+    /// fingers go, and no unobserved body can hide under it; without this, parts flatter than
+    /// the bite plus the hold depth (2 cm) have no grasp at all. Off without a table.
+    pub table_stops_hold: bool,
     /// Closing region: the hand is pushed in from its deepest position (the seed at the
     /// fingers' base) out towards the fingertips in steps of this length; the deepest free
     /// pose is kept.
@@ -132,6 +139,7 @@ impl Default for DetectParams {
             approach_tilt_rad: 0.35,
             min_closing_points: 8,
             min_hold_depth_m: 0.01,
+            table_stops_hold: true,
             depth_step_m: 0.005,
             full_opening: false,
             hands_per_trial: 8,

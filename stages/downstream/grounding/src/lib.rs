@@ -4,8 +4,8 @@
 //! * [`model`]: the PointNet++ point encoder (set abstraction + feature propagation to 128-d
 //!   per point), the sentence head (two FC layers from a frozen encoder's embedding to 128-d),
 //!   the fusion MLP with a per-point logit, the BCE loss and an Adam trainer, on candle;
-//! * [`text`]: the frozen BERT-family sentence encoder (all-MiniLM-L6-v2 by default) through
-//!   candle-transformers' `BertModel` with masked mean pooling;
+//! * [`text`]: the frozen BERT-family sentence encoder (all-MiniLM-L6-v2 by default), its
+//!   forward pass in [`bert`] on candle-nn, with masked mean pooling;
 //! * [`params`]: the `[grounding]` manifest section (method, split, modes, input, the
 //!   paper's hyper-parameters);
 //! * [`metrics`]: the paper's Accuracy, Part / Object / Instance avg IoU;
@@ -19,6 +19,7 @@
 
 #![warn(missing_docs)]
 
+pub mod bert;
 pub mod checkpoint;
 pub mod metrics;
 pub mod model;

@@ -56,3 +56,42 @@ fn minilm_embeds_and_pools_over_real_tokens() {
     assert_eq!(enc.encode(&[short]).unwrap()[0], batch[0]);
     assert_eq!(enc.cached(), 3);
 }
+
+/// The encoder (crate::bert, on candle-nn) reproduces the BERT of candle-transformers 0.11.1,
+/// which the crate used until 2026-12-25: that model's mean-pooled embeddings of two sentences,
+/// first 8 of 384 values, recorded the day it was dropped (its last hidden states and ours
+/// differed by exactly 0 on a padded batch).
+#[test]
+fn embeddings_match_candle_transformers_bert() {
+    let mut enc = encoder();
+    let e = enc
+        .encode(&["grasp the mug by its handle", "the blade of the knife"])
+        .unwrap();
+    let reference: [[f32; 8]; 2] = [
+        [
+            0.073126234,
+            0.64222527,
+            -0.042355716,
+            0.48346856,
+            -0.26407534,
+            0.042549934,
+            1.0238622,
+            0.056732453,
+        ],
+        [
+            -0.21209927,
+            0.68545663,
+            -0.30884048,
+            0.4907188,
+            -0.18886063,
+            -0.012550584,
+            0.5313306,
+            -0.1322894,
+        ],
+    ];
+    for (got, want) in e.iter().zip(reference) {
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-5, "{g} against {w}");
+        }
+    }
+}
