@@ -17,7 +17,9 @@ use langshape_schema::CloudKind;
 #[test]
 fn train_resume_eval_and_score_on_a_one_mug_build() {
     let tmp = tempfile::tempdir().unwrap();
-    let m = manifest(tmp.path(), "mug", &["mug"], 1, "");
+    // An empty [grasp_sample]: the default 60 grasps per part, more than the 40 examples an
+    // epoch takes below.
+    let m = manifest(tmp.path(), "mug", &["mug"], 1, "[grasp_sample]\n");
     let build = tmp.path().join("build");
     build_ok(&m, &build);
     let model = tmp.path().join("scorer");
