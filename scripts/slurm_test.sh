@@ -12,7 +12,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
 WAIT_S=${LANGSHAPE_SLURM_WAIT_S:-900}
-MANIFEST=manifests/tiny.toml
+# LANGSHAPE_SLURM_MANIFEST: another manifest to build (CI uses its bench's 16-object one).
+MANIFEST=${LANGSHAPE_SLURM_MANIFEST:-manifests/tiny.toml}
 WORKERS=4
 started=$(date +%s)
 
@@ -120,9 +121,9 @@ done
 say "cluster up: $(sinfo -h -o '%P %a %D %t')"
 
 # --- reference: one process -----------------------------------------------------------------
-# CI has just built $MANIFEST in one process with this binary (build/tiny); pointing
-# LANGSHAPE_SLURM_REFERENCE at it saves a second identical build. It must be a finished build
-# (dataset.json) that `status` accepts; anything else is built afresh.
+# CI has just built $MANIFEST in one process with this binary (its bench's kept build);
+# pointing LANGSHAPE_SLURM_REFERENCE at it saves a second identical build. It must be a
+# finished build (dataset.json) that `status` accepts; anything else is built afresh.
 REF=${LANGSHAPE_SLURM_REFERENCE:-}
 if [ -n "$REF" ] && [ -f "$REF/dataset.json" ] && "$BIN" status "$REF" >/dev/null 2>&1; then
     say "one-process reference: $REF (already built by this binary)"
