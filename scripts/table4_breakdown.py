@@ -91,64 +91,73 @@ def breakdown(path):
     coverage_by_part(report)
 
 
-def coverage_by_part(report, shown=12):
-    """Part grounding's coverage (reports from 2026-12-25 on): the share of instructions with a
-    candidate whose contacts both lie on the instructed part, overall and for the parts that
-    have it least, and why the detections turned trials down, summed."""
+def part_grounding_by_part(report):
+    """The first part-grounding row without one_best_part, and per part ("category part"):
+    instructions, those without a candidate, those with a candidate on the part (reports from
+    2026-12-25 on), and the detections' rejections summed; None without such a row."""
     part_rows = [i for i, row in enumerate(report["rows"])
                  if row["area"] == "part_grounding" and not row["one_best_part"]]
     if not part_rows:
-        return
+        return None
     first = part_rows[0]
-    total, covered, rejected = Counter(), Counter(), Counter()
-    for ins in report["instructions"]:
-        category = ins.get("category") or ins["object_id"].split("/")[0]
-        key = f"{category} {ins['part_name']}"
-        for o in ins["outcomes"]:
-            if o["row"] != first or "candidates_on_part" not in o:
-                continue
-            total[key] += 1
-            covered[key] += o["candidates_on_part"] > 0
-            rejected.update(o["rejected"])
-    if not total:
-        return
-    n, c = sum(total.values()), sum(covered.values())
-    print(f"  coverage ({describe(report['rows'][first])}): {c} of {n} instructions "
-          f"({100 * c / n:.1f}%) have a candidate on the instructed part")
-    ranked = sorted((k for k in total if covered[k] < total[k]),
-                    key=lambda k: (covered[k] / total[k], -total[k], k))
-    if ranked:
-        listed = ", ".join(f"{k} {covered[k]}/{total[k]}" for k in ranked[:shown])
-        more = f" (and {len(ranked) - shown} more parts)" if len(ranked) > shown else ""
-        print(f"  coverage, lowest parts: {listed}{more}")
-    reasons = ", ".join(f"{k} {v}" for k, v in rejected.most_common() if v)
-    print(f"  rejected (trials and approaches, summed): {reasons}")
-
-
-def no_candidate_by_part(report, shown=8):
-    """The parts whose instructions most often found no candidate under part grounding."""
-    part_rows = [i for i, row in enumerate(report["rows"])
-                 if row["area"] == "part_grounding" and not row["one_best_part"]]
-    if not part_rows:
-        return
-    first = part_rows[0]
-    total, empty = Counter(), Counter()
+    total, empty, covered, rejected = Counter(), Counter(), Counter(), Counter()
     for ins in report["instructions"]:
         # Reports from before 2026-12-22's `category` field name the object's synset instead.
         category = ins.get("category") or ins["object_id"].split("/")[0]
         key = f"{category} {ins['part_name']}"
         for o in ins["outcomes"]:
-            if o["row"] == first:
-                total[key] += 1
-                empty[key] += o["candidates"] == 0
-    ranked = sorted((k for k in total if empty[k]),
-                    key=lambda k: (-empty[k] / total[k], -total[k], k))
+            if o["row"] != first:
+                continue
+            total[key] += 1
+            empty[key] += o["candidates"] == 0
+            if "candidates_on_part" in o:
+                covered[key] += o["candidates_on_part"] > 0
+                rejected.update(o["rejected"])
+    has_coverage = any("candidates_on_part" in o for ins in report["instructions"]
+                       for o in ins["outcomes"])
+    return first, total, empty, (covered if has_coverage else None), rejected
+
+
+def ranked_parts(total, count, worst_first, shown):
+    """`count` per part as "part n/total", the parts `worst_first` ranks first."""
+    ranked = sorted((k for k in total if worst_first(k) is not None), key=worst_first)
+    listed = ", ".join(f"{k} {count[k]}/{total[k]}" for k in ranked[:shown])
+    more = f" (and {len(ranked) - shown} more parts)" if len(ranked) > shown else ""
+    return ranked, listed + more
+
+
+def no_candidate_by_part(report, shown=8):
+    """The parts whose instructions most often found no candidate under part grounding."""
+    counts = part_grounding_by_part(report)
+    if counts is None:
+        return
+    first, total, empty, _, _ = counts
+    ranked, listed = ranked_parts(
+        total, empty, lambda k: (-empty[k] / total[k], -total[k], k) if empty[k] else None, shown)
     if not ranked:
         print("  no candidate, by part: every instruction had one")
         return
-    listed = ", ".join(f"{k} {empty[k]}/{total[k]}" for k in ranked[:shown])
-    more = f" (and {len(ranked) - shown} more parts)" if len(ranked) > shown else ""
-    print(f"  no candidate, by part ({describe(report['rows'][first])}): {listed}{more}")
+    print(f"  no candidate, by part ({describe(report['rows'][first])}): {listed}")
+
+
+def coverage_by_part(report, shown=12):
+    """Part grounding's coverage (reports from 2026-12-25 on): the share of instructions with a
+    candidate whose contacts both lie on the instructed part, overall and for the parts that
+    have it least, and why the detections turned trials down, summed."""
+    counts = part_grounding_by_part(report)
+    if counts is None or counts[3] is None:
+        return
+    first, total, _, covered, rejected = counts
+    n, c = sum(total.values()), sum(covered.values())
+    print(f"  coverage ({describe(report['rows'][first])}): {c} of {n} instructions "
+          f"({100 * c / n:.1f}%) have a candidate on the instructed part")
+    ranked, listed = ranked_parts(
+        total, covered,
+        lambda k: (covered[k] / total[k], -total[k], k) if covered[k] < total[k] else None, shown)
+    if ranked:
+        print(f"  coverage, lowest parts: {listed}")
+    reasons = ", ".join(f"{k} {v}" for k, v in rejected.most_common() if v)
+    print(f"  rejected (trials and approaches, summed): {reasons}")
 
 
 def main():

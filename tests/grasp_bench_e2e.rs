@@ -106,6 +106,25 @@ fn benchmark_prints_table_iv_with_counts_that_add_up_and_is_deterministic() {
             count(&|o| o["lifted"].as_bool().unwrap() && o["on_part"].as_bool().unwrap()),
             spec
         );
+        // Candidates on the part are among the candidates, and with one the first came
+        // within the detection's own trials.
+        for o in &outs {
+            let (on, all) = (u(&o["candidates_on_part"]), u(&o["candidates"]));
+            assert!(on <= all, "row {k}: {on} on the part of {all}");
+            let to_part = u(&o["trials_to_part"]);
+            assert!(
+                on == 0 || (1..=u(&o["trials"])).contains(&to_part),
+                "row {k}"
+            );
+            assert!(o["rejected"].is_object(), "row {k}");
+        }
+        // The printed coverage line of each part-grounding highest-score row is its outcomes'.
+        if row["area"] == "part_grounding" && row["selection"] == "highest_score" {
+            let covered = count(&|o| u(&o["candidates_on_part"]) > 0);
+            let obp = if best { ", one_best_part" } else { "" };
+            let line = format!("coverage: part grounding{obp}: {covered} of {n} instructions");
+            assert!(stdout.contains(&line), "no `{line}` in:\n{stdout}");
+        }
         let trials: u64 = outs
             .iter()
             .filter(|o| o["sampled"].as_bool().unwrap())

@@ -22,6 +22,7 @@ use anyhow::Context;
 use anyhow::Result;
 use anyhow::bail;
 use langshape_geometry::gripper::GripperConfig;
+use langshape_grasp_detect::Candidate;
 use langshape_grasp_detect::CloudScene;
 use langshape_grasp_detect::Configuration;
 use langshape_grasp_detect::DetectParams;
@@ -347,11 +348,8 @@ pub(crate) fn run_instruction(
             &mut rng,
         )?;
         let on_part = |i: usize| labels.get(i) == Some(&ins.part_label);
-        let candidates_on_part = det
-            .candidates
-            .iter()
-            .filter(|c| on_part(c.contact_a) && on_part(c.contact_b))
-            .count() as u32;
+        let both_on_part = |c: &Candidate| on_part(c.contact_a) && on_part(c.contact_b);
+        let candidates_on_part = det.candidates.iter().filter(|c| both_on_part(c)).count() as u32;
         let trials_to_part = cloud.trials_to_first(
             &det,
             area_region,
@@ -359,7 +357,7 @@ pub(crate) fn run_instruction(
             params,
             world_from_object.as_ref(),
             rng_before,
-            |c| on_part(c.contact_a) && on_part(c.contact_b),
+            both_on_part,
         )?;
         let scores = if these
             .iter()

@@ -290,7 +290,7 @@ pub fn print_table(r: &BenchReport) -> Result<(), langshape_dataset::StdoutClose
 /// For each part-grounding row with highest-score selection (its candidates are those of
 /// every selection in its area): (row index, (instructions with a candidate on the
 /// instructed part, instructions)).
-pub fn part_coverage(r: &BenchReport) -> Vec<(usize, (u32, u32))> {
+fn part_coverage(r: &BenchReport) -> Vec<(usize, (u32, u32))> {
     r.rows
         .iter()
         .enumerate()

@@ -11,7 +11,6 @@ use langshape_geometry::directions::{in_cone, perpendicular};
 
 use crate::detect::Task;
 use crate::normals::p64;
-use crate::table_stop::FingertipHeight;
 use crate::{CloudScene, DetectParams, Detection, Rejections};
 
 /// The points of one candidate hand orientation, in seed-centred grasp axes: (index, x, y,
@@ -266,12 +265,6 @@ impl CloudScene<'_> {
         let (a, x) = (seed.a, seed.x);
         let y0 = perpendicular(&x);
         let z0 = x.cross(&y0);
-        let tips = if params.table_stops_hold {
-            task.world_from_cloud
-                .map(|w| FingertipHeight::new(w, &a, task.gripper, params))
-        } else {
-            None
-        };
         poses.clear();
         for k in 0..n_angles {
             let angle = ((start + k) % n_angles) as f64 * std::f64::consts::PI / n_angles as f64;
@@ -285,22 +278,16 @@ impl CloudScene<'_> {
                     g: [d.dot(&x), d.dot(&y), d.dot(&z)],
                 }
             }));
-            let tips = tips.map(|t| t.along(&x, &y, &z));
+            let tips = task.table_tips.map(|t| t.along(&a, &x, &y, &z));
             // The depth steps, then (for a hand the table stops) the depth that brings the
             // fingertips down to the table: a part thinner than a step still gets the pads.
             let stop =
                 tips.and_then(|t| t.stop_depth_m(sweep.depth_m(sweep.steps), sweep.deepest_m));
-            for s in 0..=sweep.steps + 1 {
-                let depth = match (s <= sweep.steps, stop) {
-                    (true, _) => sweep.depth_m(s),
-                    (false, Some(d)) => d,
-                    (false, None) => break,
-                };
-                let hold_x = match tips {
-                    Some(t) if t.lowest_m(depth + params.depth_step_m) < t.clearance_m + 1e-9 => {
-                        sweep.closing_box.x_hi
-                    }
-                    _ => sweep.closing_box.hold_x,
+            for depth in (0..=sweep.steps).map(|s| sweep.depth_m(s)).chain(stop) {
+                let hold_x = if tips.is_some_and(|t| t.stops_at(depth)) {
+                    sweep.closing_box.x_hi
+                } else {
+                    sweep.closing_box.hold_x
                 };
                 let c = crop(local, depth, &sweep.closing_box, hold_x);
                 if !closing_fits(&c, eligible, params, max_open, rej) {

@@ -12,6 +12,7 @@ use nalgebra::{Point3, Translation3, Vector3};
 
 use crate::hidden::ViewShadow;
 use crate::normals::{Facing, Tree, build_tree, normals_with_tree, p64};
+use crate::table_stop::FingertipHeight;
 use crate::{DetectError, DetectParams, Sampler};
 
 /// The stage name in every random stream's key.
@@ -133,6 +134,8 @@ pub(crate) struct Task<'a> {
     pub gripper: &'a GripperConfig,
     pub params: &'a DetectParams,
     pub world_from_cloud: Option<&'a Pose>,
+    /// The fingertips' height above the table, with a table and `table_stops_hold` on.
+    pub table_tips: Option<FingertipHeight>,
     /// When sampling stops, besides the trial cap.
     pub until: Until<'a>,
 }
@@ -498,6 +501,9 @@ impl<'c> CloudScene<'c> {
             gripper,
             params,
             world_from_cloud,
+            table_tips: world_from_cloud
+                .filter(|_| params.table_stops_hold)
+                .map(|w| FingertipHeight::new(w, gripper, params)),
             until,
         };
         match params.sampler {

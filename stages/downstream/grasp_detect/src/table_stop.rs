@@ -12,15 +12,15 @@ use crate::DetectParams;
 /// for the pads to reach a 2 mm blade lying on the table, clear of the table while closing.
 const TABLE_STOP_GAP_M: f64 = 0.001;
 
-/// How high the fingertips of a hand at a seed are above the table (world z = 0), for
-/// [`DetectParams::table_stops_hold`]: world z is linear in the hand's depth, so one seed's
-/// figures serve every depth of a jaw angle.
+/// How high a closing-region hand's fingertips are above the table (world z = 0), for
+/// [`DetectParams::table_stops_hold`]. Built once per detection: world z is linear in a cloud
+/// point and in the hand's depth, so each seed and jaw angle is a few dot products.
 #[derive(Clone, Copy)]
 pub(crate) struct FingertipHeight {
     /// The cloud frame's up (world +z) in cloud axes.
     up: Vector3<f64>,
-    /// The seed's height above the table, m.
-    seed_m: f64,
+    /// The cloud origin's height above the table, m.
+    origin_m: f64,
     /// The fingertip's reach along x past the grasp origin (`finger_bite_m`), m.
     bite_m: f64,
     /// The fingers' outer faces either side of the closing line at full opening, m.
@@ -29,53 +29,66 @@ pub(crate) struct FingertipHeight {
     half_width_z_m: f64,
     /// How far above the table every corner must stay (`table_clearance_m`), m.
     clearance_m: f64,
+    /// The depth sweep's step (`depth_step_m`), m.
+    step_m: f64,
 }
 
-/// [`FingertipHeight`] for one jaw angle's axes.
+/// [`FingertipHeight`] for one seed and jaw angle.
 #[derive(Clone, Copy)]
 pub(crate) struct TipsAlong {
-    seed_m: f64,
+    /// The lowest fingertip corner's height above the clearance at depth 0, m.
+    at_seed_m: f64,
     /// Height change per metre of depth along x (negative: the approach goes down).
     per_depth: f64,
-    /// The lowest fingertip corner's height relative to the fingertips' centre, m.
-    corner_m: f64,
-    pub(crate) clearance_m: f64,
+    step_m: f64,
 }
 
 impl FingertipHeight {
     pub(crate) fn new(
         world_from_cloud: &Pose,
-        seed: &Point3<f64>,
         gripper: &GripperConfig,
         params: &DetectParams,
     ) -> Self {
         Self {
             up: world_from_cloud.inverse().rotation * Vector3::z(),
-            seed_m: (world_from_cloud * seed).z,
+            origin_m: world_from_cloud.translation.vector.z,
             bite_m: gripper.finger_bite_m,
             half_span_y_m: 0.5 * gripper.max_opening_m + gripper.finger_thickness_m,
             half_width_z_m: 0.5 * gripper.finger_width_m,
             clearance_m: params.table_clearance_m,
+            step_m: params.depth_step_m,
         }
     }
 
-    pub(crate) fn along(&self, x: &Vector3<f64>, y: &Vector3<f64>, z: &Vector3<f64>) -> TipsAlong {
+    /// The hand at `seed` with axes `x` (approach), `y` (closing) and `z`.
+    pub(crate) fn along(
+        &self,
+        seed: &Point3<f64>,
+        x: &Vector3<f64>,
+        y: &Vector3<f64>,
+        z: &Vector3<f64>,
+    ) -> TipsAlong {
         let per_depth = self.up.dot(x);
+        let corner_m =
+            -self.half_span_y_m * self.up.dot(y).abs() - self.half_width_z_m * self.up.dot(z).abs();
         TipsAlong {
-            seed_m: self.seed_m + self.bite_m * per_depth,
+            at_seed_m: self.origin_m
+                + self.up.dot(&seed.coords)
+                + self.bite_m * per_depth
+                + corner_m
+                - self.clearance_m,
             per_depth,
-            corner_m: -self.half_span_y_m * self.up.dot(y).abs()
-                - self.half_width_z_m * self.up.dot(z).abs(),
-            clearance_m: self.clearance_m,
+            step_m: self.step_m,
         }
     }
 }
 
 impl TipsAlong {
-    /// The lowest fingertip corner's height above the table with the hand pushed `depth_m`
-    /// past the seed (on the seed's closing line, the jaw fully open: the lowest it can be).
-    pub(crate) fn lowest_m(&self, depth_m: f64) -> f64 {
-        self.seed_m + depth_m * self.per_depth + self.corner_m
+    /// Whether the table stops the hand pushed `depth_m` past the seed: one more depth step
+    /// would put its lowest fingertip corner (on the seed's closing line, the jaw fully open:
+    /// the lowest it can be) below the clearance.
+    pub(crate) fn stops_at(&self, depth_m: f64) -> bool {
+        self.at_seed_m + (depth_m + self.step_m) * self.per_depth < 1e-9
     }
 
     /// The depth in `[shallowest_m, deepest_m]` at which the lowest fingertip corner is
@@ -85,8 +98,7 @@ impl TipsAlong {
         if self.per_depth > -1e-6 {
             return None;
         }
-        let d =
-            (self.clearance_m + TABLE_STOP_GAP_M - self.seed_m - self.corner_m) / self.per_depth;
+        let d = (TABLE_STOP_GAP_M - self.at_seed_m) / self.per_depth;
         (shallowest_m..=deepest_m).contains(&d).then_some(d)
     }
 }

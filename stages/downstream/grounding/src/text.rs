@@ -66,7 +66,7 @@ impl SentenceEncoder {
                 path: config_path.clone(),
                 source,
             })?;
-        let hidden_size = hidden_size_of(&text, &config_path)?;
+        let hidden_size = config.hidden_size;
         let weights_path = dir.join("model.safetensors");
         if !weights_path.is_file() {
             return Err(GroundingError::MissingEncoder(format!(
@@ -187,16 +187,4 @@ impl SentenceEncoder {
         let pooled = summed.broadcast_div(&counts)?;
         Ok(pooled.to_vec2::<f32>()?)
     }
-}
-
-fn hidden_size_of(config_text: &str, path: &Path) -> Result<usize, GroundingError> {
-    #[derive(serde::Deserialize)]
-    struct Hidden {
-        hidden_size: usize,
-    }
-    let h: Hidden = serde_json::from_str(config_text).map_err(|source| GroundingError::Json {
-        path: path.to_owned(),
-        source,
-    })?;
-    Ok(h.hidden_size)
 }
